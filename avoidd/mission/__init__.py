@@ -1,0 +1,1 @@
+"""Missions as the autopilot stores them, and the sequencer that flies them."""

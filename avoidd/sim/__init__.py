@@ -1,0 +1,1 @@
+"""The built-in simulator: an ArduPilot-Copter-like vehicle speaking MAVLink (`avoidd sim`)."""

@@ -1,0 +1,45 @@
+"""The simulator's ground-truth track: what really flew, for tests, reports and benchmarks."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class TrackSample:
+    """True vehicle state at simulated time `t_s`; position and velocity in local NED metres."""
+
+    t_s: float
+    north_m: float
+    east_m: float
+    down_m: float
+    vn_m_s: float
+    ve_m_s: float
+    vd_m_s: float
+    yaw_rad: float
+    mode: int
+    armed: bool
+    landed: bool
+
+
+def write_track(path: Path, samples: Iterable[TrackSample]) -> None:
+    with path.open("w") as f:
+        for s in samples:
+            f.write(json.dumps(asdict(s)) + "\n")
+
+
+def append_sample(f, sample: TrackSample) -> None:
+    """Append one sample as a JSON line to an open text file and flush it (readers tail it)."""
+    f.write(json.dumps(asdict(sample)) + "\n")
+    f.flush()
+
+
+def read_track(path: Path) -> Iterator[TrackSample]:
+    with path.open() as f:
+        for line in f:
+            line = line.strip()
+            if line:
+                yield TrackSample(**json.loads(line))
