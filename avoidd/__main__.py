@@ -1,0 +1,5 @@
+import sys
+
+from avoidd.cli import main
+
+sys.exit(main())

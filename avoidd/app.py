@@ -1,0 +1,111 @@
+"""The asyncio supervisor of `avoidd run`: one TaskGroup, clean shutdown, systemd notify.
+
+The tasks only move bytes and time: everything that decides lives in the sans-I/O
+`Companion`. SIGTERM or SIGINT sets an event; the supervisor then leaves the vehicle holding
+where it is (a final position target, which ArduPilot keeps forever), tells systemd it is
+stopping, and closes the link (the hypercorn pattern: a shutdown exception out of the group).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+import time
+
+from avoidd.companion import Companion
+from avoidd.config import Config
+from avoidd.mavlink.transport import Link, make_link
+from avoidd.systemd_notify import Notifier
+
+if sys.version_info >= (3, 11):
+    from asyncio import TaskGroup
+else:  # JetPack 6 ships Python 3.10
+    from exceptiongroup import BaseExceptionGroup
+    from taskgroup import TaskGroup
+
+log = logging.getLogger(__name__)
+
+_LOOP_STALE_S = 1.0  # the setpoint loop is unhealthy if it has not run for this long
+
+
+class _Shutdown(Exception):
+    """Raised inside the TaskGroup to end every task."""
+
+
+class Daemon:
+    def __init__(self, config: Config, link: Link | None = None,
+                 notifier: Notifier | None = None, clock=time.monotonic) -> None:
+        self.config = config
+        self.link = link or make_link(config.link.url)
+        self.notifier = notifier or Notifier.from_env()
+        self.clock = clock
+        self.companion = Companion(config, clock())
+        self.stop_requested = asyncio.Event()
+        self._ready_sent = False
+
+    async def run(self) -> None:
+        await self.link.open()
+        log.info("avoidd running on %s", self.link.url)
+        self.notifier.status(f"waiting for the autopilot on {self.link.url}")
+        try:
+            async with TaskGroup() as tg:
+                tg.create_task(self._receive_loop(), name="mavlink rx")
+                tg.create_task(self._tick_loop(), name="setpoint loop")
+                tg.create_task(self._watchdog_loop(), name="watchdog")
+                tg.create_task(self._wait_for_stop(), name="shutdown")
+        except BaseExceptionGroup as group:
+            _, rest = group.split(_Shutdown)
+            if rest is not None:
+                raise rest from None
+        finally:
+            self.link.send(self.companion.stop(self.clock()))
+            self.notifier.stopping("holding position, link closing")
+            await asyncio.sleep(0.05)  # let the final setpoint leave the socket
+            await self.link.close()
+            log.info("avoidd stopped")
+
+    def install_signal_handlers(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, self.stop_requested.set)
+
+    async def _wait_for_stop(self) -> None:
+        await self.stop_requested.wait()
+        raise _Shutdown
+
+    async def _receive_loop(self) -> None:
+        while True:
+            data = await self.link.recv()
+            now = self.clock()
+            self.companion.receive(data, now)
+            self.link.send(self.companion.poll(now))
+
+    async def _tick_loop(self) -> None:
+        while True:
+            now = self.clock()
+            self.link.send(self.companion.poll(now))
+            if self.companion.link_up and not self._ready_sent:
+                self._ready_sent = True
+                self.notifier.ready(f"autopilot connected on {self.link.url}")
+            delay = self.companion.next_deadline() - self.clock()
+            await asyncio.sleep(max(delay, 0.001))
+
+    async def _watchdog_loop(self) -> None:
+        interval = self.notifier.watchdog_interval_s
+        if interval is None:
+            return
+        while True:
+            last = self.companion.last_tick_s
+            if last is not None and self.clock() - last < _LOOP_STALE_S:
+                self.notifier.watchdog()
+            await asyncio.sleep(interval)
+
+
+async def run_daemon(config: Config) -> None:
+    daemon = Daemon(config)
+    daemon.install_signal_handlers()
+    with contextlib.suppress(asyncio.CancelledError):
+        await daemon.run()

@@ -1,0 +1,1 @@
+"""Guidance: turn a path into a stream of position + velocity setpoints."""

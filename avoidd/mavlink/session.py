@@ -1,0 +1,315 @@
+"""The companion side of the MAVLink link as a sans-I/O state machine.
+
+Bytes and `now` go in (`receive`), bytes come out (`poll`), and what happened comes out as
+events. It owns everything protocol: our HEARTBEAT, finding the autopilot, stream rates,
+TIMESYNC, commands and their ACKs, mission download and change detection, STATUSTEXT and the
+setpoint encoding. It decides nothing about flying: that is the mission sequencer's job.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
+from avoidd.mavlink.commands import CommandOutcome, CommandTracker
+from avoidd.mavlink.mission_download import DownloadState, MissionDownload
+from avoidd.mavlink.setpoints import Setpoint, encode_setpoint
+from avoidd.mavlink.timesync import TimeSync
+from avoidd.mavlink.vehicle_state import VehicleState
+from avoidd.mission.items import MissionItem
+
+log = logging.getLogger(__name__)
+
+STATUSTEXT_PREFIX = "avoidd: "
+_STATUSTEXT_LEN = 50  # MAVLink: STATUSTEXT.text is char[50]
+_HEARTBEAT_PERIOD_S = 1.0
+_TIMESYNC_PERIOD_S = 1.0
+# The autopilot's HEARTBEAT carries its mode: at 1 Hz a pilot's mode change would reach us
+# up to a second late, so we ask for it at 10 Hz and stop streaming within ~0.1 s.
+_HEARTBEAT_RATE_HZ = 10.0
+_SLOW_STREAMS_HZ = {
+    "EXTENDED_SYS_STATE": 2.0,
+    "SYS_STATUS": 1.0,
+    "HOME_POSITION": 1.0,
+    "GPS_GLOBAL_ORIGIN": 0.5,
+    "MISSION_CURRENT": 1.0,
+}
+_AUTOPILOT_TYPES_EXCLUDED = {
+    mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,
+    mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA,
+}
+
+
+@dataclass(frozen=True)
+class LinkUp:
+    system_id: int
+    component_id: int
+
+
+@dataclass(frozen=True)
+class LinkLost:
+    silent_s: float
+
+
+@dataclass(frozen=True)
+class MissionLoaded:
+    items: tuple[MissionItem, ...]
+    changed: bool
+
+
+@dataclass(frozen=True)
+class MissionDownloadFailed:
+    reason: str
+
+
+@dataclass(frozen=True)
+class CommandDone:
+    outcome: CommandOutcome
+
+
+Event = LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    """What the session needs from the config (see avoidd.config for meaning and ranges)."""
+
+    system_id: int = 0
+    component_id: int = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
+    autopilot_system_id: int = 0
+    autopilot_component_id: int = 1
+    heartbeat_timeout_s: float = 2.0
+    pose_rate_hz: float = 30.0
+    attitude_rate_hz: float = 30.0
+    command_timeout_s: float = 1.0
+    command_retries: int = 3
+    mission_refresh_s: float = 5.0
+    mission_item_timeout_s: float = 0.5
+    mission_item_retries: int = 5
+
+
+class CompanionSession:
+    def __init__(self, settings: SessionSettings, now: float) -> None:
+        self.settings = settings
+        self.codec = Codec(settings.system_id or 1, settings.component_id)
+        self.state = VehicleState()
+        self.timesync = TimeSync()
+        self.commands = CommandTracker(settings.command_timeout_s, settings.command_retries)
+        self.events: deque[Event] = deque()
+        self.system_status = mavlink.MAV_STATE_BOOT
+        self.autopilot: tuple[int, int] | None = None
+        self.link_up = False
+        self.mission: tuple[MissionItem, ...] | None = None
+        self.messages_in = 0
+        self.setpoints_sent = 0
+        self._start_s = now
+        self._out: list[bytes] = []
+        self._next_heartbeat_s = now
+        self._next_timesync_s = math.inf
+        self._next_mission_check_s = math.inf
+        self._download: MissionDownload | None = None
+        self._last_total: int | None = None
+
+    # -- input ---------------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now: float) -> None:
+        for msg in self.codec.decode(data):
+            self.messages_in += 1
+            self._handle(msg, now)
+
+    def _handle(self, msg: MAVLinkMessage, now: float) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        kind = msg.get_type()
+        if self.autopilot is None:
+            if kind == "HEARTBEAT" and self._is_autopilot_heartbeat(msg, src):
+                self._adopt_autopilot(src)
+            else:
+                return
+        if src != self.autopilot:
+            return
+        if kind == "HEARTBEAT" and not self.link_up:
+            self._on_link_up(now)
+        self.state.update(msg, now)
+        boot_ms = getattr(msg, "time_boot_ms", None)
+        if boot_ms is not None:
+            self.timesync.observe(boot_ms, now)
+        if kind == "COMMAND_ACK":
+            if getattr(msg, "target_system", 0) not in (0, self.codec.system_id):
+                return
+            if getattr(msg, "target_component", 0) not in (0, self.codec.component_id):
+                return
+            outcome = self.commands.on_ack(msg, now)
+            if outcome is not None:
+                self.events.append(CommandDone(outcome))
+        elif kind == "TIMESYNC":
+            self._on_timesync(msg, now)
+        elif kind == "MISSION_CURRENT":
+            self._on_mission_current(msg.total, now)
+        elif kind.startswith("MISSION_") and self._download is not None:
+            target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+            if target in ((0, 0), (self.codec.system_id, self.codec.component_id)):
+                self._queue(self._download.on_message(msg, now))
+                self._check_download()
+
+    def _is_autopilot_heartbeat(self, msg: MAVLinkMessage, src: tuple[int, int]) -> bool:
+        s = self.settings
+        return (
+            msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+            and msg.type not in _AUTOPILOT_TYPES_EXCLUDED
+            and src[1] == s.autopilot_component_id
+            and s.autopilot_system_id in (0, src[0])
+        )
+
+    def _adopt_autopilot(self, src: tuple[int, int]) -> None:
+        self.autopilot = src
+        if self.settings.system_id == 0:
+            self.codec.mav.srcSystem = src[0]
+        log.info("autopilot found: system %d component %d", *src)
+
+    def _on_link_up(self, now: float) -> None:
+        self.link_up = True
+        assert self.autopilot is not None
+        self.events.append(LinkUp(*self.autopilot))
+        self._request_streams(now)
+        self._next_timesync_s = now
+        self._next_mission_check_s = now
+
+    def _on_timesync(self, msg: MAVLinkMessage, now: float) -> None:
+        if msg.tc1 == 0:
+            # The autopilot is syncing to us: answer with our clock (MAVLink TIMESYNC).
+            self.send(self.codec.mav.timesync_encode(int(now * 1e9), msg.ts1))
+        else:
+            self.timesync.on_reply(msg.tc1, msg.ts1, now)
+
+    def _on_mission_current(self, total: int, now: float) -> None:
+        # ArduPilot leaves mission_id at 0, so a changed item count is our cheap change signal.
+        if self._last_total is not None and total != self._last_total:
+            self._next_mission_check_s = now
+        self._last_total = total
+
+    # -- output --------------------------------------------------------------------------------
+
+    def poll(self, now: float) -> bytes:
+        """Run timers and return every byte to send now."""
+        if now >= self._next_heartbeat_s:
+            self._next_heartbeat_s = now + _HEARTBEAT_PERIOD_S
+            self.send(self.codec.mav.heartbeat_encode(
+                mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
+                0, 0, self.system_status))
+        self._check_link(now)
+        if self.link_up:
+            self._poll_timesync(now)
+            self._poll_commands(now)
+            self._poll_mission(now)
+        out = b"".join(self._out)
+        self._out.clear()
+        return out
+
+    def send(self, msg: MAVLinkMessage) -> None:
+        self._out.append(self.codec.encode(msg))
+
+    def _queue(self, msgs: list[MAVLinkMessage]) -> None:
+        for msg in msgs:
+            self.send(msg)
+
+    def _check_link(self, now: float) -> None:
+        silent = self.state.age("heartbeat", now)
+        if self.link_up and silent > self.settings.heartbeat_timeout_s:
+            self.link_up = False
+            self._download = None
+            self.events.append(LinkLost(silent))
+            log.warning("autopilot silent for %.1f s: link lost", silent)
+
+    def _poll_timesync(self, now: float) -> None:
+        if now >= self._next_timesync_s:
+            self._next_timesync_s = now + (
+                _TIMESYNC_PERIOD_S if self.timesync.synced else _TIMESYNC_PERIOD_S / 4)
+            self.send(self.codec.mav.timesync_encode(*self.timesync.request(now)))
+
+    def _poll_commands(self, now: float) -> None:
+        due, expired = self.commands.poll(now)
+        assert self.autopilot is not None
+        for command, params, confirmation in due:
+            self.send(self.codec.mav.command_long_encode(
+                *self.autopilot, command, confirmation, *params))
+        for outcome in expired:
+            self.events.append(CommandDone(outcome))
+
+    def _poll_mission(self, now: float) -> None:
+        s = self.settings
+        if self._download is None and now >= self._next_mission_check_s:
+            assert self.autopilot is not None
+            self._download = MissionDownload(
+                self.codec.mav, *self.autopilot, now,
+                s.mission_item_timeout_s, s.mission_item_retries)
+            self._next_mission_check_s = now + s.mission_refresh_s
+        if self._download is not None:
+            self._queue(self._download.poll(now))
+            self._check_download()
+
+    def _check_download(self) -> None:
+        dl = self._download
+        if dl is None or not dl.finished:
+            return
+        self._download = None
+        if dl.state == DownloadState.FAILED:
+            self.events.append(MissionDownloadFailed(dl.error or "unknown"))
+            return
+        items = tuple(dl.result())
+        # Item 0 is home on ArduPilot and moves when the vehicle arms; it is not a change.
+        changed = self.mission is None or self.mission[1:] != items[1:]
+        self.mission = items
+        self.events.append(MissionLoaded(items, changed))
+
+    def _request_streams(self, now: float) -> None:
+        rates = {
+            "HEARTBEAT": _HEARTBEAT_RATE_HZ,
+            "LOCAL_POSITION_NED": self.settings.pose_rate_hz,
+            "ATTITUDE": self.settings.attitude_rate_hz,
+            **_SLOW_STREAMS_HZ,
+        }
+        for name, rate_hz in rates.items():
+            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / rate_hz), now)
+        for name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
+            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+            self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, (msg_id,), now)
+
+    # -- API for the sequencer -----------------------------------------------------------------
+
+    def command(self, command: int, params: tuple[float, ...], now: float) -> None:
+        self.commands.submit(command, params, now)
+
+    def set_mode(self, mode: int, now: float) -> None:
+        self.command(mavlink.MAV_CMD_DO_SET_MODE,
+                     (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode), now)
+
+    def refresh_mission(self, now: float) -> None:
+        self._next_mission_check_s = now
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        """Send `avoidd: text` to the GCS, split into 50-character chunks when longer."""
+        data = (STATUSTEXT_PREFIX + text).encode("ascii", "replace")
+        chunks = [data[i:i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
+        if len(chunks) == 1:
+            self.send(self.codec.mav.statustext_encode(severity, chunks[0]))
+            return
+        text_id = (hash(data) & 0xFFFE) + 1
+        for seq, chunk in enumerate(chunks):
+            self.send(self.codec.mav.statustext_encode(severity, chunk, text_id, seq))
+
+    def send_setpoint(self, sp: Setpoint, now: float) -> None:
+        assert self.autopilot is not None
+        self.send(encode_setpoint(self.codec.mav, sp, self.boot_ms(now), *self.autopilot))
+        self.setpoints_sent += 1
+
+    def boot_ms(self, now: float) -> int:
+        return int((now - self._start_s) * 1000)
+
+    def pop_events(self) -> list[Event]:
+        events = list(self.events)
+        self.events.clear()
+        return events

@@ -1,0 +1,209 @@
+"""Thin asyncio transports that only move bytes: serial, UDP in/out, TCP client/server.
+
+Every link has the same two calls, `recv()` and `send(data)`, whatever carries it (as
+python-can's buses do), so the daemon and the simulator pump any of them the same way.
+Links that can break (TCP, serial) reconnect by themselves; `recv` just waits meanwhile.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+
+from avoidd.errors import LinkError
+from avoidd.mavlink.link_url import LinkUrl, parse_link_url
+
+log = logging.getLogger(__name__)
+
+_RECONNECT_S = 1.0
+_QUEUE_LIMIT = 256
+
+
+class Link:
+    """A byte pipe to the autopilot; datagrams or stream chunks alike."""
+
+    def __init__(self, url: LinkUrl) -> None:
+        self.url = url
+        self._rx: asyncio.Queue[bytes] = asyncio.Queue(_QUEUE_LIMIT)
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.dropped_in = 0
+
+    async def open(self) -> None:
+        raise NotImplementedError
+
+    async def recv(self) -> bytes:
+        return await self._rx.get()
+
+    def send(self, data: bytes) -> None:
+        raise NotImplementedError
+
+    async def close(self) -> None:
+        """Release the link."""
+
+    def _received(self, data: bytes) -> None:
+        self.bytes_in += len(data)
+        try:
+            self._rx.put_nowait(data)
+        except asyncio.QueueFull:
+            self.dropped_in += 1  # a stalled consumer must not grow memory without bound
+
+
+class _Datagrams(asyncio.DatagramProtocol):
+    def __init__(self, link: UdpLink) -> None:
+        self.link = link
+
+    def datagram_received(self, data: bytes, addr: tuple) -> None:
+        self.link.on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        log.debug("udp error on %s: %s", self.link.url, exc)
+
+
+class UdpLink(Link):
+    """`udpin`: listen and answer the last sender; `udpout`: send to a fixed peer."""
+
+    def __init__(self, url: LinkUrl) -> None:
+        super().__init__(url)
+        self._transport: asyncio.DatagramTransport | None = None
+        self._peer: tuple | None = None if url.listens else (url.host, url.port)
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        try:
+            if self.url.listens:
+                self._transport, _ = await loop.create_datagram_endpoint(
+                    lambda: _Datagrams(self), local_addr=(self.url.host, self.url.port))
+            else:
+                self._transport, _ = await loop.create_datagram_endpoint(
+                    lambda: _Datagrams(self), remote_addr=(self.url.host, self.url.port))
+        except OSError as err:
+            raise LinkError(f"{self.url}: cannot open UDP socket: {err}") from err
+
+    def on_datagram(self, data: bytes, addr: tuple) -> None:
+        if self.url.listens:
+            self._peer = addr
+        self._received(data)
+
+    def send(self, data: bytes) -> None:
+        if not data or self._transport is None or self._peer is None:
+            return
+        self.bytes_out += len(data)
+        if self.url.listens:
+            self._transport.sendto(data, self._peer)
+        else:
+            self._transport.sendto(data)
+
+    async def close(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+
+
+class _StreamLink(Link):
+    """Shared by TCP and serial: a background reader that reconnects when the stream breaks."""
+
+    def __init__(self, url: LinkUrl) -> None:
+        super().__init__(url)
+        self._writer: asyncio.StreamWriter | None = None
+        self._task: asyncio.Task | None = None
+        self._connected = asyncio.Event()
+
+    async def open(self) -> None:
+        self._task = asyncio.create_task(self._run(), name=f"link {self.url}")
+
+    async def _connect(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        raise NotImplementedError
+
+    async def _run(self) -> None:
+        while True:
+            try:
+                reader, self._writer = await self._connect()
+            except (OSError, LinkError) as err:
+                log.warning("%s: %s; retrying in %.0f s", self.url, err, _RECONNECT_S)
+                await asyncio.sleep(_RECONNECT_S)
+                continue
+            self._connected.set()
+            log.info("%s: connected", self.url)
+            try:
+                while chunk := await reader.read(4096):
+                    self._received(chunk)
+            except OSError as err:
+                log.warning("%s: read failed: %s", self.url, err)
+            self._connected.clear()
+            self._writer.close()
+            self._writer = None
+            log.warning("%s: disconnected", self.url)
+            await asyncio.sleep(_RECONNECT_S)
+
+    def send(self, data: bytes) -> None:
+        if data and self._writer is not None and not self._writer.is_closing():
+            self.bytes_out += len(data)
+            self._writer.write(data)
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+        if self._writer is not None:
+            self._writer.close()
+
+
+class TcpLink(_StreamLink):
+    async def _connect(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        return await asyncio.open_connection(self.url.host, self.url.port)
+
+
+class TcpServerLink(_StreamLink):
+    """`tcpin`: accept one client at a time (the autopilot or a router)."""
+
+    async def _connect(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        accepted: asyncio.Future = asyncio.get_running_loop().create_future()
+
+        def on_client(r: asyncio.StreamReader, w: asyncio.StreamWriter) -> None:
+            if accepted.done():
+                w.close()
+            else:
+                accepted.set_result((r, w))
+
+        server = await asyncio.start_server(on_client, self.url.host, self.url.port)
+        try:
+            return await accepted
+        finally:
+            server.close()
+
+
+class SerialLink(_StreamLink):
+    """A UART (e.g. a Jetson's /dev/ttyTHS1 wired to TELEM2), reopened after an unplug."""
+
+    async def _connect(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        import serial  # pyserial: configures baud and raw mode portably
+
+        try:
+            port = serial.Serial(self.url.device, self.url.baud, timeout=0, exclusive=True)
+        except (serial.SerialException, ValueError) as err:
+            raise LinkError(f"cannot open {self.url.device}: {err}") from err
+        loop = asyncio.get_running_loop()
+        fd = os.dup(port.fileno())
+        reader = asyncio.StreamReader()
+        protocol = asyncio.StreamReaderProtocol(reader)
+        pipe = os.fdopen(fd, "r+b", buffering=0)
+        await loop.connect_read_pipe(lambda: protocol, pipe)
+        write_transport, write_protocol = await loop.connect_write_pipe(
+            asyncio.streams.FlowControlMixin, os.fdopen(os.dup(fd), "wb", buffering=0))
+        writer = asyncio.StreamWriter(write_transport, write_protocol, reader, loop)
+        port.close()  # the duplicated descriptors keep the configured port open
+        return reader, writer
+
+
+def make_link(url: str | LinkUrl) -> Link:
+    parsed = parse_link_url(url) if isinstance(url, str) else url
+    if parsed.kind in ("udpin", "udpout"):
+        return UdpLink(parsed)
+    if parsed.kind == "tcp":
+        return TcpLink(parsed)
+    if parsed.kind == "tcpin":
+        return TcpServerLink(parsed)
+    return SerialLink(parsed)

@@ -1,0 +1,129 @@
+"""Turn stored mission items into steps in local NED that the sequencer can fly.
+
+Global items are placed from the EKF origin (GPS_GLOBAL_ORIGIN, the zero of
+LOCAL_POSITION_NED) with their altitude taken relative to home for the *_RELATIVE_ALT frames,
+as ArduPilot does. Anything we cannot fly safely becomes a `Skip` with the reason, so the pilot
+is told instead of the item being silently dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from avoidd.geo import GeoPoint, geo_to_ned
+from avoidd.mavlink.codec import mavlink
+from avoidd.mission.items import MissionItem
+
+NED = tuple[float, float, float]
+
+_RELATIVE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+_ABSOLUTE = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_TERRAIN = {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+_LOCAL = {mavlink.MAV_FRAME_LOCAL_NED}
+
+
+@dataclass(frozen=True)
+class Takeoff:
+    seq: int
+    altitude_m: float  # above home
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    seq: int
+    position: NED  # north/east None-free; a (0, 0) lat/lon item keeps the current position
+    hold_s: float
+    keep_horizontal: bool = False
+
+
+@dataclass(frozen=True)
+class ChangeSpeed:
+    seq: int
+    speed_m_s: float | None  # None: unchanged (MAVLink: -1)
+
+
+@dataclass(frozen=True)
+class Land:
+    seq: int
+    position: NED | None  # None: land where the vehicle is
+
+
+@dataclass(frozen=True)
+class ReturnToLaunch:
+    seq: int
+
+
+@dataclass(frozen=True)
+class Skip:
+    seq: int
+    reason: str
+
+
+Step = Takeoff | Waypoint | ChangeSpeed | Land | ReturnToLaunch | Skip
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Where local NED sits: the EKF origin and home (both geodetic, AMSL altitudes)."""
+
+    origin: GeoPoint
+    home: GeoPoint
+
+
+def _position(item: MissionItem, frame: Frame) -> tuple[NED | None, str | None]:
+    """NED of an item's location, or (None, reason). (0, 0) lat/lon means 'here'."""
+    values = (item.x, item.y, item.z)
+    if not all(math.isfinite(v) for v in values):
+        return None, "non-finite coordinates"
+    if item.frame in _LOCAL:
+        return (float(item.x), float(item.y), float(item.z)), None
+    if item.frame in _TERRAIN:
+        return None, "terrain-relative altitude is not supported"
+    if item.frame not in _RELATIVE | _ABSOLUTE:
+        entry = mavlink.enums["MAV_FRAME"].get(item.frame)
+        return None, f"frame {entry.name if entry else item.frame} is not supported"
+    if not (-90.0 <= item.lat_deg <= 90.0 and -180.0 <= item.lon_deg <= 180.0):
+        return None, f"latitude/longitude out of range ({item.lat_deg}, {item.lon_deg})"
+    alt_amsl = item.z + frame.home.alt_m if item.frame in _RELATIVE else item.z
+    if item.x == 0 and item.y == 0:
+        return (math.nan, math.nan, frame.origin.alt_m - alt_amsl), None
+    return geo_to_ned(frame.origin, GeoPoint(item.lat_deg, item.lon_deg, alt_amsl)), None
+
+
+def to_step(item: MissionItem, frame: Frame) -> Step:
+    cmd = item.command
+    if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+        if not math.isfinite(item.z) or item.z <= 0:
+            return Skip(item.seq, f"takeoff altitude {item.z} m is not above home")
+        alt = item.z if item.frame not in _ABSOLUTE else item.z - frame.home.alt_m
+        return Takeoff(item.seq, alt)
+    if cmd == mavlink.MAV_CMD_NAV_WAYPOINT:
+        pos, why = _position(item, frame)
+        if pos is None:
+            return Skip(item.seq, why or "bad position")
+        if pos[2] > frame.origin.alt_m - frame.home.alt_m - 0.5:
+            return Skip(item.seq, f"altitude {-pos[2]:.1f} m (NED) is below 0.5 m above home")
+        hold = max(0.0, item.param1) if math.isfinite(item.param1) else 0.0
+        keep = math.isnan(pos[0])
+        return Waypoint(item.seq, pos, hold, keep_horizontal=keep)
+    if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        speed = item.param2
+        if not math.isfinite(speed):
+            return Skip(item.seq, "speed is not a number")
+        return ChangeSpeed(item.seq, None if speed <= 0 else speed)
+    if cmd == mavlink.MAV_CMD_NAV_LAND:
+        if item.x == 0 and item.y == 0:
+            return Land(item.seq, None)
+        pos, why = _position(item, frame)
+        if pos is None:
+            return Skip(item.seq, why or "bad position")
+        return Land(item.seq, pos)
+    if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return ReturnToLaunch(item.seq)
+    return Skip(item.seq, f"{item.command_name().removeprefix('MAV_CMD_')} is not supported")
+
+
+def to_steps(items: tuple[MissionItem, ...] | list[MissionItem], frame: Frame) -> list[Step]:
+    """Steps for every item after item 0 (ArduPilot's home)."""
+    return [to_step(item, frame) for item in items[1:]]

@@ -1,0 +1,1 @@
+"""Path planners behind one small interface (see base.py)."""

@@ -1,0 +1,49 @@
+import math
+
+import pytest
+
+from avoidd.guidance.path_follower import FollowerLimits, PathFollower
+from avoidd.planning.base import Path
+
+
+def _fly(follower: PathFollower, dt: float = 0.05, lag: float = 0.0, steps: int = 2000):
+    """A vehicle that tracks the reference perfectly, or `lag` metres behind it."""
+    setpoints = []
+    here = follower.path.points[0]
+    for _ in range(steps):
+        sp = follower.step(here, dt)
+        setpoints.append(sp)
+        if lag == 0.0:
+            here = sp.position_ned
+        if follower.done and math.dist(here, follower.path.points[-1]) < 1e-6:
+            break
+    return setpoints
+
+
+def test_speed_and_acceleration_limits_and_arrival_at_rest():
+    path = Path(((0, 0, -5), (20, 0, -5), (20, 10, -5)))
+    sps = _fly(PathFollower(path, FollowerLimits(speed_m_s=3.0, accel_m_s2=2.0)))
+    speeds = [math.hypot(*sp.velocity_ned) for sp in sps]
+    assert max(speeds) == pytest.approx(3.0, abs=1e-6)
+    accels = [(b - a) / 0.05 for a, b in zip(speeds, speeds[1:])]
+    assert max(accels) <= 2.0 + 1e-6
+    assert sps[-1].position_ned == pytest.approx((20, 10, -5))
+    assert speeds[-1] == pytest.approx(0.0, abs=1e-9)
+    # Every reference point lies on the path: north leg at east 0, then east leg at north 20.
+    assert all(abs(sp.position_ned[1]) < 1e-9 or abs(sp.position_ned[0] - 20) < 1e-9
+               for sp in sps)
+
+
+def test_yaw_faces_direction_of_travel():
+    path = Path(((0, 0, -5), (0, 10, -5)))  # due east
+    sps = _fly(PathFollower(path, FollowerLimits(3.0, 2.0), yaw_rad=0.0))
+    moving = [sp for sp in sps if math.hypot(*sp.velocity_ned) > 1.0]
+    assert moving and all(sp.yaw_rad == pytest.approx(math.pi / 2) for sp in moving)
+
+
+def test_reference_waits_for_a_lagging_vehicle():
+    path = Path(((0, 0, -5), (50, 0, -5)))
+    follower = PathFollower(path, FollowerLimits(5.0, 3.0, max_lead_m=2.0))
+    sps = _fly(follower, lag=1.0, steps=400)  # the vehicle never moves from the start
+    assert max(sp.position_ned[0] for sp in sps) <= 2.0 + 5.0 * 0.05
+    assert not follower.done

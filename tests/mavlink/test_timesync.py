@@ -1,0 +1,33 @@
+import pytest
+
+from avoidd.mavlink.timesync import TimeSync
+
+
+def test_offset_from_round_trip_and_mapping():
+    ts = TimeSync()
+    boot_at = 100.0  # the autopilot booted at our t = 100 s
+    tc1, ts1 = ts.request(now=150.0)
+    assert tc1 == 0
+    # The reply takes 20 ms each way; the autopilot stamps at 150.02 s ours = 50.02 s its.
+    assert ts.on_reply(int((150.02 - boot_at) * 1e9), ts1, now=150.04)
+    assert ts.offset_s == pytest.approx(boot_at, abs=1e-6)
+    assert ts.to_local(60_000) == pytest.approx(160.0, abs=1e-6)
+
+
+def test_shortest_round_trip_wins_and_foreign_replies_ignored():
+    ts = TimeSync()
+    _, slow = ts.request(now=10.0)
+    ts.on_reply(int(9.3e9), slow, now=10.4)  # asymmetric 400 ms round trip
+    _, fast = ts.request(now=11.0)
+    ts.on_reply(int(10.005e9), fast, now=11.01)
+    assert ts.offset_s == pytest.approx(1.0, abs=1e-6)
+    assert not ts.on_reply(int(5e9), 123456, now=12.0)
+
+
+def test_fallback_from_message_timestamps_before_any_reply():
+    ts = TimeSync()
+    assert ts.to_local(1000) is None
+    ts.observe(time_boot_ms=5000, now=105.03)
+    ts.observe(time_boot_ms=6000, now=106.01)  # less delayed: a tighter bound
+    assert ts.offset_s == pytest.approx(100.01)
+    assert not ts.synced
