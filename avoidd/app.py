@@ -13,8 +13,8 @@ import contextlib
 import logging
 import signal
 import sys
-import time
 
+from avoidd.clock import Clock
 from avoidd.companion import Companion
 from avoidd.config import Config
 from avoidd.mavlink.transport import Link, make_link
@@ -37,12 +37,12 @@ class _Shutdown(Exception):
 
 class Daemon:
     def __init__(self, config: Config, link: Link | None = None,
-                 notifier: Notifier | None = None, clock=time.monotonic) -> None:
+                 notifier: Notifier | None = None, clock: Clock | None = None) -> None:
         self.config = config
         self.link = link or make_link(config.link.url)
         self.notifier = notifier or Notifier.from_env()
-        self.clock = clock
-        self.companion = Companion(config, clock())
+        self.clock = clock or Clock()
+        self.companion = Companion(config, self.clock.now())
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
 
@@ -61,9 +61,9 @@ class Daemon:
             if rest is not None:
                 raise rest from None
         finally:
-            self.link.send(self.companion.stop(self.clock()))
+            self.link.send(self.companion.stop(self.clock.now()))
             self.notifier.stopping("holding position, link closing")
-            await asyncio.sleep(0.05)  # let the final setpoint leave the socket
+            await asyncio.sleep(0.05)  # wall time: let the final setpoint leave the socket
             await self.link.close()
             log.info("avoidd stopped")
 
@@ -79,19 +79,18 @@ class Daemon:
     async def _receive_loop(self) -> None:
         while True:
             data = await self.link.recv()
-            now = self.clock()
+            now = self.clock.now()
             self.companion.receive(data, now)
             self.link.send(self.companion.poll(now))
 
     async def _tick_loop(self) -> None:
         while True:
-            now = self.clock()
+            now = self.clock.now()
             self.link.send(self.companion.poll(now))
             if self.companion.link_up and not self._ready_sent:
                 self._ready_sent = True
                 self.notifier.ready(f"autopilot connected on {self.link.url}")
-            delay = self.companion.next_deadline() - self.clock()
-            await asyncio.sleep(max(delay, 0.001))
+            await self.clock.sleep(self.companion.next_deadline() - self.clock.now())
 
     async def _watchdog_loop(self) -> None:
         interval = self.notifier.watchdog_interval_s
@@ -99,9 +98,9 @@ class Daemon:
             return
         while True:
             last = self.companion.last_tick_s
-            if last is not None and self.clock() - last < _LOOP_STALE_S:
+            if last is not None and self.clock.now() - last < _LOOP_STALE_S * self.clock.scale:
                 self.notifier.watchdog()
-            await asyncio.sleep(interval)
+            await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
 
 
 async def run_daemon(config: Config) -> None:
