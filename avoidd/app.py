@@ -12,19 +12,13 @@ import asyncio
 import contextlib
 import logging
 import signal
-import sys
 
 from avoidd.clock import Clock
 from avoidd.companion import Companion
+from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import Config
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.systemd_notify import Notifier
-
-if sys.version_info >= (3, 11):
-    from asyncio import TaskGroup
-else:  # JetPack 6 ships Python 3.10
-    from exceptiongroup import BaseExceptionGroup
-    from taskgroup import TaskGroup
 
 log = logging.getLogger(__name__)
 

@@ -23,6 +23,7 @@ class TrackSample:
     mode: int
     armed: bool
     landed: bool
+    setpoints_received: int = 0  # SET_POSITION_TARGET_LOCAL_NED received so far, obeyed or not
 
 
 def write_track(path: Path, samples: Iterable[TrackSample]) -> None:

@@ -1,0 +1,445 @@
+"""Typed, frozen configuration, loaded once at start-up from one YAML file.
+
+Every setting is declared once, as a dataclass field whose metadata carries its range or
+choices; one generic validator reads that metadata. Unlike hypercorn's `from_mapping`, a
+misspelt key is an error that names the key (and suggests the closest one), because a
+silently ignored `setpoint_rate_hz` typo would fly the vehicle on a default nobody chose.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import math
+import sys
+import typing
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+import yaml
+
+from avoidd.errors import AvoiddError
+from avoidd.mavlink.link_url import LinkUrl, parse_link_url
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "GuidanceConfig",
+    "LinkConfig",
+    "LoggingConfig",
+    "MissionConfig",
+    "PlanningConfig",
+    "check_config_main",
+    "config_from_mapping",
+    "default_config",
+    "load_config",
+]
+
+
+class ConfigError(AvoiddError):
+    """A configuration problem, worded for the operator: `source: key.path: problem`."""
+
+    def __init__(self, problem: str, *, key: str | None = None, source: str | None = None):
+        self.problem = problem
+        self.key = key
+        self.source = source
+        super().__init__(": ".join(part for part in (source, key, problem) if part))
+
+    def with_source(self, source: str) -> ConfigError:
+        return ConfigError(self.problem, key=self.key, source=source)
+
+
+@dataclass(frozen=True)
+class _Rule:
+    """Declarative constraints of one setting; the field's type annotation gives its type."""
+
+    doc: str
+    min: float | None = None
+    max: float | None = None
+    choices: tuple[str, ...] | None = None
+    check: Callable[[Any], object] | None = None
+    at_most: str | None = None  # name of a sibling field this value must not exceed
+
+
+def _setting(
+    default: Any,
+    doc: str,
+    *,
+    min: float | None = None,
+    max: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    check: Callable[[Any], object] | None = None,
+    at_most: str | None = None,
+) -> Any:
+    rule = _Rule(doc=doc, min=min, max=max, choices=choices, check=check, at_most=at_most)
+    return field(default=default, metadata={"rule": rule})
+
+
+@dataclass(frozen=True)
+class _Section:
+    """Base of every section: validates (and int->float coerces) fields on construction,
+    so `dataclasses.replace(...)` in code and tests is checked exactly like the YAML file."""
+
+    SECTION: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        types = _field_types(type(self))
+        for f in fields(self):
+            value = getattr(self, f.name)
+            checked = _check_value(
+                f"{self.SECTION}.{f.name}", value, types[f.name], f.metadata["rule"]
+            )
+            if checked is not value:
+                object.__setattr__(self, f.name, checked)
+        for f in fields(self):
+            limit_name = f.metadata["rule"].at_most
+            if limit_name is not None and getattr(self, f.name) > getattr(self, limit_name):
+                raise ConfigError(
+                    f"{_show(getattr(self, f.name))} exceeds {self.SECTION}.{limit_name} "
+                    f"({_show(getattr(self, limit_name))})",
+                    key=f"{self.SECTION}.{f.name}",
+                )
+
+
+@dataclass(frozen=True)
+class LinkConfig(_Section):
+    """The MAVLink connection to the autopilot."""
+
+    SECTION: ClassVar[str] = "link"
+
+    url: str = _setting(
+        "udpin:127.0.0.1:14551",
+        "where the autopilot is: serial port or socket",
+        check=parse_link_url,
+    )
+    system_id: int = _setting(
+        0, "our MAVLink system id; 0 = the autopilot's, from its HEARTBEAT", min=0, max=255
+    )
+    component_id: int = _setting(
+        196, "our MAVLink component id (196 = MAV_COMP_ID_OBSTACLE_AVOIDANCE)", min=1, max=255
+    )
+    autopilot_system_id: int = _setting(
+        0, "system id of the autopilot to follow; 0 = the first heard", min=0, max=255
+    )
+    autopilot_component_id: int = _setting(
+        1, "component id of the autopilot (1 = MAV_COMP_ID_AUTOPILOT1)", min=1, max=255
+    )
+    heartbeat_timeout_s: float = _setting(
+        2.0, "the link is lost after this long without an autopilot HEARTBEAT", min=0.5, max=30
+    )
+    pose_rate_hz: float = _setting(
+        30.0, "LOCAL_POSITION_NED rate requested with SET_MESSAGE_INTERVAL", min=1, max=200
+    )
+    attitude_rate_hz: float = _setting(
+        30.0, "ATTITUDE rate requested with SET_MESSAGE_INTERVAL", min=1, max=200
+    )
+    command_timeout_s: float = _setting(
+        1.0, "wait this long for a COMMAND_ACK before resending", min=0.05, max=10
+    )
+    command_retries: int = _setting(
+        3, "resend an unacknowledged command this many times", min=0, max=10
+    )
+
+    @property
+    def endpoint(self) -> LinkUrl:
+        """`url` parsed (it was validated on construction, so this cannot fail)."""
+        return parse_link_url(self.url)
+
+
+@dataclass(frozen=True)
+class MissionConfig(_Section):
+    """Downloading and following the autopilot's mission."""
+
+    SECTION: ClassVar[str] = "mission"
+
+    start_on_auto: bool = _setting(
+        False, "selecting AUTO starts the avoidd mission (the daemon switches to GUIDED)"
+    )
+    refresh_interval_s: float = _setting(
+        5.0, "re-download the mission this often and compare", min=0.5, max=600
+    )
+    item_timeout_s: float = _setting(
+        0.5, "per-item retry timeout while downloading the mission", min=0.05, max=10
+    )
+    item_retries: int = _setting(5, "retries per mission item", min=0, max=20)
+    acceptance_radius_m: float = _setting(
+        0.3, "a waypoint is reached within this distance", min=0.05, max=10
+    )
+
+
+@dataclass(frozen=True)
+class GuidanceConfig(_Section):
+    """The setpoint stream sent to the autopilot in GUIDED."""
+
+    SECTION: ClassVar[str] = "guidance"
+
+    setpoint_rate_hz: float = _setting(20.0, "SET_POSITION_TARGET_LOCAL_NED rate", min=1, max=100)
+    cruise_speed_m_s: float = _setting(
+        3.0,
+        "horizontal cruise speed; DO_CHANGE_SPEED overrides it in flight",
+        min=0.1,
+        max=20,
+        at_most="max_speed_m_s",
+    )
+    max_speed_m_s: float = _setting(8.0, "hard limit on commanded speed", min=0.1, max=30)
+    max_accel_m_s2: float = _setting(2.0, "limit on commanded acceleration", min=0.1, max=20)
+    takeoff_alt_tolerance_m: float = _setting(
+        0.3,
+        "take-off is complete within this distance of the target altitude",
+        min=0.05,
+        max=5,
+    )
+
+
+@dataclass(frozen=True)
+class PlanningConfig(_Section):
+    """Which path planner runs."""
+
+    SECTION: ClassVar[str] = "planning"
+
+    planner: str = _setting("straight_line", "path planner plugin", choices=("straight_line",))
+
+
+@dataclass(frozen=True)
+class LoggingConfig(_Section):
+    """Daemon log output (to stderr, which systemd sends to the journal)."""
+
+    SECTION: ClassVar[str] = "logging"
+
+    level: str = _setting(
+        "info", "least severe level logged", choices=("debug", "info", "warning", "error")
+    )
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration; one field per YAML section."""
+
+    link: LinkConfig = field(default_factory=LinkConfig)
+    mission: MissionConfig = field(default_factory=MissionConfig)
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    planning: PlanningConfig = field(default_factory=PlanningConfig)
+    logging: LoggingConfig = field(default_factory=LoggingConfig)
+
+
+def default_config() -> Config:
+    """The defaults: they fly the simulator demo."""
+    return Config()
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate one YAML file; every problem is a ConfigError naming file and key."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"cannot read: {err.strerror or err}", source=source) from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            f"not UTF-8 text ({err.reason} at byte {err.start})", source=source
+        ) from err
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise ConfigError(
+            f"{where}invalid YAML: {err.problem or err.context}", source=source
+        ) from err
+    except yaml.YAMLError as err:
+        raise ConfigError(f"invalid YAML: {err}", source=source) from err
+    return config_from_mapping(data, source)
+
+
+def config_from_mapping(data: Mapping[str, Any], source: str = "<config>") -> Config:
+    """Validate an already-parsed document; missing keys take their defaults."""
+    try:
+        return _build(data)
+    except ConfigError as err:
+        raise err.with_source(source) from err
+
+
+def check_config_main(path: str | Path) -> int:
+    """`avoidd check-config FILE`: 0 and a summary when valid, else the error and 2."""
+    try:
+        config = load_config(path)
+    except ConfigError as err:
+        print(err, file=sys.stderr)
+        return 2
+    print(f"OK: {path}")
+    print(f"  {summary(config)}")
+    return 0
+
+
+def summary(config: Config) -> str:
+    """One line of what matters most when checking a deployment."""
+    endpoint = config.link.endpoint
+    role = "listen" if endpoint.listens else "serial" if endpoint.is_serial else "connect"
+    return (
+        f"link {endpoint} ({role}), planner {config.planning.planner}, "
+        f"setpoints {_show(config.guidance.setpoint_rate_hz)} Hz, "
+        f"cruise {_show(config.guidance.cruise_speed_m_s)} m/s "
+        f"(max {_show(config.guidance.max_speed_m_s)}), "
+        f"start_on_auto {_show(config.mission.start_on_auto)}, "
+        f"log level {config.logging.level}"
+    )
+
+
+# --- validation machinery ---------------------------------------------------------------
+
+_SCALAR_TYPES = (bool, int, float, str)
+
+
+@functools.cache
+def _field_types(cls: type) -> dict[str, type]:
+    """Resolved annotations (this module uses `from __future__ import annotations`)."""
+    hints = typing.get_type_hints(cls)
+    types = {f.name: hints[f.name] for f in fields(cls)}
+    for name, tp in types.items():
+        if tp not in _SCALAR_TYPES:
+            raise TypeError(f"{cls.__name__}.{name}: unsupported setting type {tp!r}")
+    return types
+
+
+@functools.cache
+def _sections() -> Mapping[str, type[_Section]]:
+    """Section name -> its dataclass, in file order."""
+    hints = typing.get_type_hints(Config)
+    return MappingProxyType({f.name: hints[f.name] for f in fields(Config)})
+
+
+def _check_value(key: str, value: Any, tp: type, rule: _Rule) -> Any:
+    """Check one value against its type and rule; return it, int->float coerced."""
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"expected true or false, got {_show(value)}", key=key)
+    elif tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"expected an integer, got {_show(value)}", key=key)
+    elif tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"expected a number, got {_show(value)}", key=key)
+        if not math.isfinite(value):
+            raise ConfigError(f"expected a finite number, got {_show(value)}", key=key)
+        value = float(value)
+    elif tp is str and not isinstance(value, str):
+        raise ConfigError(f"expected a string, got {_show(value)}", key=key)
+
+    if (rule.min is not None and value < rule.min) or (rule.max is not None and value > rule.max):
+        raise ConfigError(
+            f"{_show(value)} is out of range ({_show(rule.min)} to {_show(rule.max)})", key=key
+        )
+    if rule.choices is not None and value not in rule.choices:
+        close = difflib.get_close_matches(value.lower(), rule.choices, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ConfigError(
+            f"{value!r} is not allowed ({hint}choose one of: {', '.join(rule.choices)})", key=key
+        )
+    if rule.check is not None:
+        try:
+            rule.check(value)
+        except ValueError as err:
+            raise ConfigError(str(err), key=key) from err
+    return value
+
+
+def _build(data: Any) -> Config:
+    sections = _sections()
+    if data is None:
+        raise ConfigError(f"the document is empty (expected sections: {', '.join(sections)})")
+    if not isinstance(data, Mapping):
+        raise ConfigError(
+            f"expected a mapping of sections ({', '.join(sections)}), got {_show(data)}"
+        )
+    for name in data:
+        if name not in sections:
+            raise ConfigError(f"unknown section ({_suggest(name, sections, None)})", key=str(name))
+    built: dict[str, _Section] = {}
+    for name, cls in sections.items():
+        body = data.get(name)
+        if body is None:  # `link:` with every key commented out
+            body = {}
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"expected a mapping of settings, got {_show(body)}", key=name)
+        allowed = [f.name for f in fields(cls)]
+        for key in body:
+            if key not in allowed:
+                raise ConfigError(
+                    f"unknown key ({_suggest(key, allowed, name)})", key=f"{name}.{key}"
+                )
+        built[name] = cls(**body)
+    return Config(**built)
+
+
+def _suggest(word: object, allowed: Iterable[str], section: str | None) -> str:
+    """`did you mean ...?` by spelling, else by a setting of that name in another section,
+    else the list of what is allowed."""
+    allowed = list(allowed)
+    prefix = f"{section}." if section else ""
+    text = str(word)
+    close = difflib.get_close_matches(text, allowed, n=1)
+    if close:
+        return f"did you mean {prefix}{close[0]}?"
+    for other, cls in _sections().items():
+        if other != section and text in {f.name for f in fields(cls)}:
+            return f"did you mean {other}.{text}?"
+    kind = "keys" if section else "sections"
+    return f"allowed {kind}: {', '.join(allowed)}"
+
+
+def _show(value: Any) -> str:
+    """A value as the operator wrote it in YAML."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        text = repr(value)
+        return text[:-2] if text.endswith(".0") else text
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return repr(value)
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that rejects a key written twice in one mapping (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, yaml.Mark] = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith(":merge"):
+                continue
+            key = self.construct_object(key_node)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"duplicate key {_show(key)} (first at line {seen[key].line + 1})",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
+def _check_schema() -> None:
+    """Fail at import, not in flight, if a section is declared inconsistently."""
+    for name, cls in _sections().items():
+        if name != cls.SECTION:
+            raise TypeError(f"Config.{name} holds {cls.__name__} whose SECTION is {cls.SECTION!r}")
+        _field_types(cls)
+        for f in fields(cls):
+            rule = f.metadata["rule"]
+            if rule.at_most is not None and rule.at_most not in {g.name for g in fields(cls)}:
+                raise TypeError(f"{cls.__name__}.{f.name}: at_most names no field {rule.at_most!r}")
+
+
+_check_schema()
