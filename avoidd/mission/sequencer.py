@@ -42,6 +42,7 @@ INFO = mavlink.MAV_SEVERITY_INFO
 _PLAN_BUDGET_S = 0.5
 _REPLAN_RETRY_S = 1.0
 _TAKEOFF_RETRY_S = 2.0
+_OUR_COMMANDS = {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_SET_MODE}
 
 
 class AutopilotPort(Protocol):
@@ -95,6 +96,7 @@ class MissionSequencer:
         self._last_tick_s: float | None = None
         self._retry_plan_s = 0.0
         self._retry_takeoff_s = 0.0
+        self._takeoff_refused: CommandOutcome | None = None
 
     # -- inputs --------------------------------------------------------------------------------
 
@@ -113,10 +115,14 @@ class MissionSequencer:
             self.phase = Phase.IDLE
 
     def on_command_done(self, outcome: CommandOutcome, now: float) -> None:
-        if outcome.ok:
+        """Outcomes of every command on the link; only those we sent concern the pilot."""
+        if outcome.ok or outcome.command not in _OUR_COMMANDS:
             return
-        if outcome.command == mavlink.MAV_CMD_NAV_TAKEOFF and self.phase == Phase.ACTIVE:
-            self._takeoff_sent = False
+        if outcome.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            # A retried take-off is refused once the first one has lifted the vehicle off
+            # (ArduPilot cannot take off twice): judge it in `_takeoff`, knowing if we fly.
+            self._takeoff_refused = outcome
+            return
         self.port.statustext(outcome.describe(), WARNING)
 
     def stop(self, state: VehicleState, now: float) -> None:
@@ -187,7 +193,7 @@ class MissionSequencer:
         self.port.statustext(f"mission loaded: {len(self.steps)} items{note}")
         for step in self.steps:
             if isinstance(step, Skip):
-                self.port.statustext(f"item {step.seq} will be skipped: {step.reason}", WARNING)
+                self.port.statustext(f"skipping item {step.seq}: {step.reason}", WARNING)
 
     def _current_seq(self) -> int:
         if self.index < len(self.steps):
@@ -255,12 +261,16 @@ class MissionSequencer:
         here = state.position.value.ned  # type: ignore[union-attr]
         if abs(here[2] - target_down) <= self.settings.takeoff_alt_tolerance_m:
             return True
+        refused, self._takeoff_refused = self._takeoff_refused, None
         if state.landed:
+            if refused is not None:
+                self.port.statustext(refused.describe(), WARNING)
+                self._takeoff_sent = False
             if not self._takeoff_sent and now >= self._retry_takeoff_s:
                 # ArduPilot lifts off in GUIDED only on MAV_CMD_NAV_TAKEOFF (param7: metres
                 # above home); setpoints are ignored on the ground.
                 self.port.command(mavlink.MAV_CMD_NAV_TAKEOFF,
-                                  (0, 0, 0, math.nan, 0, 0, step.altitude_m), now)
+                                  (0, 0, 0, 0, 0, 0, step.altitude_m), now)
                 self._takeoff_sent = True
                 self._retry_takeoff_s = now + _TAKEOFF_RETRY_S
                 self.port.statustext(f"item {step.seq}: take-off to {step.altitude_m:.1f} m")

@@ -79,10 +79,10 @@ def _position(item: MissionItem, frame: Frame) -> tuple[NED | None, str | None]:
     if item.frame in _LOCAL:
         return (float(item.x), float(item.y), float(item.z)), None
     if item.frame in _TERRAIN:
-        return None, "terrain-relative altitude is not supported"
+        return None, "terrain altitude unsupported"
     if item.frame not in _RELATIVE | _ABSOLUTE:
         entry = mavlink.enums["MAV_FRAME"].get(item.frame)
-        return None, f"frame {entry.name if entry else item.frame} is not supported"
+        return None, f"frame {entry.name if entry else item.frame} unsupported"
     if not (-90.0 <= item.lat_deg <= 90.0 and -180.0 <= item.lon_deg <= 180.0):
         return None, f"latitude/longitude out of range ({item.lat_deg}, {item.lon_deg})"
     alt_amsl = item.z + frame.home.alt_m if item.frame in _RELATIVE else item.z
@@ -121,7 +121,7 @@ def to_step(item: MissionItem, frame: Frame) -> Step:
         return Land(item.seq, pos)
     if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return ReturnToLaunch(item.seq)
-    return Skip(item.seq, f"{item.command_name().removeprefix('MAV_CMD_')} is not supported")
+    return Skip(item.seq, f"{item.command_name().removeprefix('MAV_CMD_')} unsupported")
 
 
 def to_steps(items: tuple[MissionItem, ...] | list[MissionItem], frame: Frame) -> list[Step]:

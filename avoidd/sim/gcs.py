@@ -18,6 +18,7 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 HEARTBEAT_PERIOD_S = 1.0
 RETRY_TIMEOUT_S = 1.0
 MAX_TRIES = 5
+STATUSTEXT_LEN = 50  # MAVLink: STATUSTEXT.text is char[50]
 
 UploadState = Literal["idle", "in_progress", "accepted", "failed"]
 
@@ -46,6 +47,7 @@ class GroundStation:
         self.heartbeats: dict[tuple[int, int], Any] = {}
         self._local_position: tuple[float, float, float] | None = None
         self._commands: dict[int, _PendingCommand] = {}
+        self._chunks: dict[tuple[int, int, int], str] = {}
 
         self._upload_items: list[MissionItem] = []
         self._upload_state: UploadState = "idle"
@@ -240,17 +242,28 @@ class GroundStation:
                 return hb
         return None
 
+    def _on_statustext(self, msg: MAVLinkMessage, now: float) -> None:
+        """Record a STATUSTEXT, joining MAVLink 2 chunks (same non-zero id, chunk_seq 0, 1...)."""
+        text = msg.text
+        if isinstance(text, bytes):
+            text = text.decode("utf-8", errors="replace")
+        final = "\x00" in text or len(text) < STATUSTEXT_LEN
+        text = text.split("\x00", 1)[0]
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.id:
+            key = (*src, msg.id)
+            text = self._chunks.pop(key, "") + text
+            if not final:
+                self._chunks[key] = text
+                return
+        self.statustexts.append((now, *src, msg.severity, text))
+
     def _handle(self, msg: MAVLinkMessage, now: float) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self.heartbeats[(msg.get_srcSystem(), msg.get_srcComponent())] = msg
         elif kind == "STATUSTEXT":
-            text = msg.text
-            if isinstance(text, bytes):
-                text = text.decode("utf-8", errors="replace").rstrip("\x00")
-            self.statustexts.append(
-                (now, msg.get_srcSystem(), msg.get_srcComponent(), msg.severity, text)
-            )
+            self._on_statustext(msg, now)
         elif not self._from_vehicle(msg):
             return
         elif kind == "LOCAL_POSITION_NED":

@@ -64,8 +64,8 @@ def test_other_commands():
 
 
 @pytest.mark.parametrize("item, reason", [
-    (MissionItem(1, REL, mavlink.MAV_CMD_DO_SET_SERVO), "DO_SET_SERVO is not supported"),
-    (_wp(1, 1, 5, frame=mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT), "terrain"),
+    (MissionItem(1, REL, mavlink.MAV_CMD_DO_SET_SERVO), "DO_SET_SERVO unsupported"),
+    (_wp(1, 1, 5, frame=mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT), "terrain altitude unsupported"),
     (_wp(1, 1, 0.2), "below 0.5 m above home"),
     (MissionItem(1, REL, mavlink.MAV_CMD_NAV_WAYPOINT, x=950000000, y=10, z=5),
      "latitude/longitude out of range"),

@@ -1,0 +1,208 @@
+"""`avoidd demo`: the simulator, the daemon and a ground station in one process over UDP.
+
+The ground station uploads a sample mission with the mission protocol, selects GUIDED and
+arms, exactly as a pilot with Mission Planner would; the daemon does the rest. Afterwards
+the simulator's true track is summarised and drawn. All three share one simulated clock, so
+`--time-scale` makes the whole flight faster than real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import math
+import socket
+import sys
+from pathlib import Path
+
+from avoidd.app import Daemon
+from avoidd.clock import Clock
+from avoidd.compat import BaseExceptionGroup, TaskGroup
+from avoidd.config import default_config
+from avoidd.geo import GeoPoint
+from avoidd.mavlink.copter import CopterMode
+from avoidd.mavlink.transport import Link, make_link
+from avoidd.mission.items import MissionItem
+from avoidd.mission.steps import Frame, Land, Takeoff, Waypoint, to_steps
+from avoidd.mission.wpl import WplError, read_wpl
+from avoidd.sim.gcs import GroundStation
+from avoidd.sim.options import SimOptions
+from avoidd.sim.report import format_summary, summarize, write_flight_png
+from avoidd.sim.server import serve
+from avoidd.sim.track import read_track
+from avoidd.systemd_notify import Notifier
+
+DEMO_MISSION = Path(__file__).resolve().parent.parent / "missions" / "demo.waypoints"
+NED = tuple[float, float, float]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mission", type=Path, default=DEMO_MISSION,
+                        help="QGC WPL 110 file to fly (default: the shipped demo mission)")
+    parser.add_argument("--out", type=Path, default=Path("out/demo"),
+                        help="folder for the track and the PNG")
+    parser.add_argument("--time-scale", type=float, default=4.0,
+                        help="simulated seconds per wall second")
+    parser.add_argument("--position-noise-m", type=float, default=0.02,
+                        help="GPS-like noise on the reported position (std dev, m)")
+    parser.add_argument("--wind-speed-m-s", type=float, default=2.0)
+    parser.add_argument("--tcp-port", type=int, default=0,
+                        help="also serve the simulator on this TCP port (e.g. 5760 for "
+                             "Mission Planner to watch); 0: off")
+    parser.add_argument("--timeout-s", type=float, default=600.0,
+                        help="give up after this much simulated time")
+
+
+def planned_points(items: list[MissionItem], home: GeoPoint) -> list[NED]:
+    """The straight-segment route the mission describes, in NED from home, ground to ground."""
+    points: list[NED] = [(0.0, 0.0, 0.0)]
+    for step in to_steps(items, Frame(home, home)):
+        last = points[-1]
+        if isinstance(step, Takeoff):
+            points.append((last[0], last[1], -step.altitude_m))
+        elif isinstance(step, Waypoint):
+            n, e, d = step.position
+            points.append((last[0], last[1], d) if step.keep_horizontal else (n, e, d))
+        elif isinstance(step, Land):
+            n, e = (last[0], last[1]) if step.position is None else step.position[:2]
+            if (n, e) != last[:2]:
+                points.append((n, e, last[2]))
+            points.append((n, e, 0.0))
+    return points
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _pump(gcs: GroundStation, link: Link, clock: Clock) -> None:
+    async def rx() -> None:
+        while True:
+            data = await link.recv()
+            gcs.receive(data, clock.now())
+            link.send(gcs.poll(clock.now()))
+
+    task = asyncio.create_task(rx())
+    try:
+        while True:
+            link.send(gcs.poll(clock.now()))
+            await clock.sleep(0.05)
+    finally:
+        task.cancel()
+
+
+async def _wait(clock: Clock, done, timeout_s: float, what: str) -> None:
+    end = clock.now() + timeout_s
+    while not done():
+        if clock.now() > end:
+            raise TimeoutError(f"demo: timed out waiting for {what}")
+        await clock.sleep(0.1)
+
+
+class _Printer:
+    """Echo the STATUSTEXTs the ground station receives, as a GCS message pane would."""
+
+    def __init__(self, gcs: GroundStation, clock: Clock) -> None:
+        self.gcs, self.clock, self.seen = gcs, clock, 0
+
+    async def run(self) -> None:
+        while True:
+            for t, sysid, compid, _sev, text in self.gcs.statustexts[self.seen:]:
+                print(f"  [{t:7.1f} s] {sysid}/{compid}: {text}")
+            self.seen = len(self.gcs.statustexts)
+            await self.clock.sleep(0.2)
+
+
+async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: Path,
+              tcp_port: int | None, timeout_s: float) -> Path:
+    """Fly `items` in the simulator under the daemon; returns the true track's path."""
+    out.mkdir(parents=True, exist_ok=True)
+    track_path = out / "track.jsonl"
+    daemon_port, gcs_port = _free_udp_port(), _free_udp_port()
+    ready, stop = asyncio.Event(), asyncio.Event()
+    config = default_config()
+    config = dataclasses.replace(
+        config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"))
+    daemon = Daemon(config, clock=clock, notifier=Notifier(None))
+    gcs_link = make_link(f"udpin:127.0.0.1:{gcs_port}")
+    await gcs_link.open()
+    gcs = GroundStation(now=clock.now())
+    async with TaskGroup() as tg:
+        sim_task = tg.create_task(serve(
+            options, tcp_port=tcp_port, udp_out=[("127.0.0.1", daemon_port),
+                                                 ("127.0.0.1", gcs_port)],
+            clock=clock, track_path=track_path, ready=ready, stop=stop))
+        await ready.wait()
+        daemon_task = tg.create_task(daemon.run())
+        pump = tg.create_task(_pump(gcs, gcs_link, clock))
+        printer = tg.create_task(_Printer(gcs, clock).run())
+        try:
+            await _script(gcs, clock, items, timeout_s)
+        finally:
+            await clock.sleep(1.0)
+            daemon.stop_requested.set()
+            await daemon_task
+            stop.set()
+            await sim_task
+            pump.cancel()
+            printer.cancel()
+    await gcs_link.close()
+    return track_path
+
+
+async def _script(gcs: GroundStation, clock: Clock, items: list[MissionItem],
+                  timeout_s: float) -> None:
+    """What the pilot does: upload, GUIDED, arm; then watch until the vehicle has landed."""
+    await _wait(clock, lambda: gcs.vehicle_mode is not None, 10, "the vehicle's heartbeat")
+    gcs.upload_mission(items, clock.now())
+    await _wait(clock, lambda: gcs.upload_state in ("accepted", "failed"), 30, "mission upload")
+    if gcs.upload_state != "accepted":
+        raise RuntimeError(f"demo: mission upload failed: {gcs.upload_error}")
+    print(f"uploaded {len(items)} mission items")
+    gcs.set_mode(CopterMode.GUIDED, clock.now())
+    await _wait(clock, lambda: gcs.vehicle_mode == CopterMode.GUIDED, 10, "GUIDED")
+    end = clock.now() + 60
+    while not gcs.vehicle_armed:  # arming is refused until the EKF has a position
+        if clock.now() > end:
+            raise TimeoutError("demo: the vehicle would not arm")
+        gcs.arm(clock.now())
+        await clock.sleep(1.0)
+    print("armed in GUIDED: avoidd takes over")
+    await _wait(clock, lambda: not gcs.vehicle_armed, timeout_s, "the end of the mission")
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        items = read_wpl(args.mission)
+    except (OSError, WplError) as err:
+        print(f"avoidd demo: {err}", file=sys.stderr)
+        return 2
+    if not (args.time_scale > 0 and math.isfinite(args.time_scale)):
+        print("avoidd demo: --time-scale must be a positive number", file=sys.stderr)
+        return 2
+    options = SimOptions(position_noise_m=args.position_noise_m,
+                         wind_speed_m_s=args.wind_speed_m_s, wind_from_deg=300.0,
+                         gust_m_s=args.wind_speed_m_s / 2)
+    clock = Clock(args.time_scale)
+    print(f"avoidd demo: flying {args.mission.name} at {args.time_scale:g}x real time")
+    try:
+        track_path = asyncio.run(fly(items, options, clock, args.out, args.tcp_port or None,
+                                     args.timeout_s))
+    except BaseExceptionGroup as group:
+        failures, rest = group.split((TimeoutError, RuntimeError))
+        if rest is not None or failures is None:
+            raise
+        for err in failures.exceptions:
+            print(err, file=sys.stderr)
+        return 1
+    track = list(read_track(track_path))
+    points = planned_points(items, options.home)
+    summary = summarize(track, points)
+    png = args.out / "demo.png"
+    write_flight_png(png, track, points, title=f"avoidd demo: {args.mission.name}")
+    print(format_summary(summary))
+    print(f"track: {track_path}\nplot:  {png}")
+    return 0

@@ -1,0 +1,31 @@
+"""The vehicle's own position estimate: truth plus GPS-like noise (an EKF stand-in).
+
+A new noise sample is drawn at each GPS fix (GPS_RATE_HZ) and held until the next, which is
+what a GPS-fed EKF looks like from outside: the reported position jumps by fix noise, the
+controller flies on it, so the noise shows up as real wobble of the true track.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GPS_RATE_HZ = 10.0
+
+
+class PositionEstimator:
+    """Reported NED position and velocity; velocity is the truth (Doppler velocity is good)."""
+
+    def __init__(self, noise_std_m: float, rng: np.random.Generator) -> None:
+        self.noise_std_m = noise_std_m
+        self._rng = rng
+        self._noise = np.zeros(3)
+        self._next_fix_s: float | None = None
+        self.pos_ned = np.zeros(3)
+        self.vel_ned = np.zeros(3)
+
+    def update(self, t_s: float, true_pos: np.ndarray, true_vel: np.ndarray) -> None:
+        if self.noise_std_m > 0.0 and (self._next_fix_s is None or t_s >= self._next_fix_s):
+            self._noise = self._rng.normal(0.0, self.noise_std_m, 3)
+            self._next_fix_s = t_s + 1.0 / GPS_RATE_HZ
+        self.pos_ned = true_pos + self._noise
+        self.vel_ned = true_vel.copy()

@@ -1,0 +1,192 @@
+"""End to end over loopback UDP, as an integrator would run it: `avoidd sim`, `avoidd run` and
+MAVProxy (a real GCS) as three processes. MAVProxy uploads a QGC WPL 110 mission with
+`wp load`, selects GUIDED and arms; the daemon flies it. Mid-flight the pilot selects LOITER,
+then GUIDED again, and re-uploads the mission with a waypoint moved.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import queue
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from avoidd.demo import planned_points
+from avoidd.mavlink.copter import CopterMode
+from avoidd.mission.wpl import read_wpl, write_wpl
+from avoidd.sim.options import SimOptions
+from avoidd.sim.track import TrackSample, read_track
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "missions" / "demo.waypoints"
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or \
+    shutil.which("mavproxy.py")
+BIN = Path(sys.executable).parent
+
+pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Process:
+    """A child process whose output lines are collected by a thread, for waiting on text."""
+
+    def __init__(self, name: str, argv: list[str], stdin: bool = False) -> None:
+        self.name = name
+        self.lines: list[str] = []
+        self._new: queue.Queue[str] = queue.Queue()
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen(
+            argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=ROOT)
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def send(self, command: str) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def wait_for(self, text: str, timeout_s: float, start: int = 0) -> int:
+        """Index of the first line from `start` containing `text`."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            for i in range(start, len(self.lines)):
+                if text in self.lines[i]:
+                    return i
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.05)
+        tail = "\n".join(self.lines[-30:])
+        raise AssertionError(f"{self.name}: no {text!r} within {timeout_s} s; last lines:\n{tail}")
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def _track(path: Path) -> list[TrackSample]:
+    return list(read_track(path)) if path.exists() else []
+
+
+def _wait_track(path: Path, done, timeout_s: float, what: str) -> list[TrackSample]:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        track = _track(path)
+        if track and done(track):
+            return track
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _closest_in_order(track: list[TrackSample], points) -> list[float]:
+    misses, start = [], 0
+    for p in points:
+        dists = [math.dist((s.north_m, s.east_m, s.down_m), p) for s in track[start:]]
+        best = min(range(len(dists)), key=dists.__getitem__)
+        misses.append(dists[best])
+        start += best
+    return misses
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("e2e")
+    daemon_port, gcs_port = _free_udp_port(), _free_udp_port()
+    track_path = tmp / "track.jsonl"
+    config = tmp / "config.yaml"
+    config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
+                      "mission:\n  refresh_interval_s: 1.0\n")
+    items = read_wpl(DEMO)
+    moved = list(items)
+    moved[6] = dataclasses.replace(items[6], x=items[6].x - 270)  # 3 m further south
+    moved_file = tmp / "moved.waypoints"
+    write_wpl(moved_file, moved)
+    procs: list[Process] = []
+    try:
+        sim = Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
+                                     "--udp-out", f"127.0.0.1:{daemon_port}",
+                                     "--udp-out", f"127.0.0.1:{gcs_port}",
+                                     "--ekf-ready-s", "2", "--track", str(track_path)])
+        procs.append(sim)
+        daemon = Process("avoidd run", [str(BIN / "avoidd"), "run", "--config", str(config)])
+        procs.append(daemon)
+        gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
+                                   "--no-state", "--nowait"], stdin=True)
+        procs.append(gcs)
+        gcs.wait_for("online system 1", 30)
+        gcs.send(f"wp load {DEMO}")
+        gcs.wait_for("Sent all", 30)
+        gcs.wait_for("avoidd: mission loaded", 30)
+        gcs.send("mode guided")
+        _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
+        end = time.monotonic() + 30
+        while not _track(track_path)[-1].armed:
+            assert time.monotonic() < end, "never armed"
+            gcs.send("arm throttle")
+            time.sleep(1.0)
+        gcs.wait_for("avoidd: item 3 reached", 90)
+        gcs.send("mode loiter")
+        track = _wait_track(track_path, lambda t: t[-1].mode == CopterMode.LOITER, 5, "LOITER")
+        switched = next(s.t_s for s in track if s.mode == CopterMode.LOITER)
+        time.sleep(3.0)
+        paused = _track(track_path)
+        gcs.send("mode guided")
+        gcs.wait_for("avoidd: mission resumed", 10)
+        gcs.send(f"wp load {moved_file}")
+        gcs.wait_for("avoidd: mission changed", 30)
+        _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 120, "landing")
+        time.sleep(0.5)
+        yield {"track": _track(track_path), "items": items, "moved": moved,
+               "switched": switched, "paused": paused, "gcs": gcs, "sim": sim}
+    finally:
+        for p in reversed(procs):
+            p.stop()
+
+
+def test_passes_every_waypoint_in_order_and_lands_at_the_last_item(flight):
+    points = planned_points(flight["moved"], SimOptions().home)
+    track = flight["track"]
+    misses = _closest_in_order(track, points[1:-1])
+    assert max(misses) < 0.5, misses
+    last = track[-1]
+    assert last.landed and not last.armed
+    land_n, land_e = points[-1][:2]
+    assert math.hypot(last.north_m - land_n, last.east_m - land_e) < 0.5
+
+
+def test_no_setpoints_after_pilot_selects_loiter(flight):
+    paused = [s for s in flight["paused"] if s.mode == CopterMode.LOITER]
+    at = [s.setpoints_received for s in paused if s.t_s >= flight["switched"] + 0.2]
+    assert len(at) >= 20  # three seconds of LOITER were observed
+    assert at[0] == at[-1], "setpoints kept arriving after LOITER"
+
+
+def test_statustexts_reached_the_gcs(flight):
+    lines = flight["gcs"].lines
+    for text in ("avoidd: mission loaded", "avoidd: mission started at item 1",
+                 "avoidd: paused by pilot (LOITER)", "avoidd: mission resumed",
+                 "avoidd: mission changed", "avoidd: item 7: landing", "avoidd: mission finished"):
+        assert any(text in line for line in lines), text
