@@ -2,8 +2,8 @@
 
 The ground station uploads a sample mission with the mission protocol, selects GUIDED and
 arms, exactly as a pilot with Mission Planner would; the daemon does the rest. Afterwards
-the simulator's true track is summarised and drawn. All three share one simulated clock, so
-`--time-scale` makes the whole flight faster than real time.
+the simulator's true track is summarised and drawn. All three run `--time-scale` times faster
+than real time, each on its own clock as autopilot and companion do in a real vehicle.
 """
 
 from __future__ import annotations
@@ -134,7 +134,7 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
         sim_task = tg.create_task(serve(
             options, tcp_port=tcp_port, udp_out=[("127.0.0.1", daemon_port),
                                                  ("127.0.0.1", gcs_port)],
-            clock=clock, track_path=track_path, ready=ready, stop=stop))
+            time_scale=clock.scale, track_path=track_path, ready=ready, stop=stop))
         await ready.wait()
         daemon_task = tg.create_task(daemon.run())
         pump = tg.create_task(_pump(gcs, gcs_link, clock))
@@ -186,7 +186,7 @@ def main(args: argparse.Namespace) -> int:
     options = SimOptions(position_noise_m=args.position_noise_m,
                          wind_speed_m_s=args.wind_speed_m_s, wind_from_deg=300.0,
                          gust_m_s=args.wind_speed_m_s / 2)
-    clock = Clock(args.time_scale)
+    clock = Clock(args.time_scale, start_s=0.0)
     print(f"avoidd demo: flying {args.mission.name} at {args.time_scale:g}x real time")
     try:
         track_path = asyncio.run(fly(items, options, clock, args.out, args.tcp_port or None,

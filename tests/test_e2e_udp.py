@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from avoidd.demo import planned_points
+from avoidd.mavlink.codec import Codec
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.wpl import read_wpl, write_wpl
 from avoidd.sim.options import SimOptions
@@ -87,6 +88,46 @@ class Process:
                 self.proc.wait()
 
 
+class StatusListener:
+    """Receives what MAVProxy forwards to its `--out` port and keeps avoidd's STATUSTEXTs.
+
+    MAVProxy's console prints STATUSTEXT only from the autopilot component, so the test reads
+    the GCS side from MAVProxy's output link instead: what arrives there reached the GCS.
+    """
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.texts: list[str] = []
+        self._codec = Codec(255, 191)
+        self._running = True
+        threading.Thread(target=self._run, daemon=True).start()
+
+    def _run(self) -> None:
+        while self._running:
+            try:
+                data = self.sock.recv(65536)
+            except OSError:
+                continue
+            for msg in self._codec.decode(data):
+                if msg.get_type() == "STATUSTEXT" and msg.get_srcComponent() == 196:
+                    self.texts.append(msg.text)
+
+    def wait_for(self, text: str, timeout_s: float) -> None:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if any(text in t for t in self.texts):
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"GCS never got {text!r}; got {self.texts}")
+
+    def close(self) -> None:
+        self._running = False
+        self.sock.close()
+
+
 def _track(path: Path) -> list[TrackSample]:
     return list(read_track(path)) if path.exists() else []
 
@@ -133,13 +174,15 @@ def flight(tmp_path_factory):
         procs.append(sim)
         daemon = Process("avoidd run", [str(BIN / "avoidd"), "run", "--config", str(config)])
         procs.append(daemon)
+        status = StatusListener()
         gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
+                                   f"--out=udpout:127.0.0.1:{status.port}",
                                    "--no-state", "--nowait"], stdin=True)
         procs.append(gcs)
         gcs.wait_for("online system 1", 30)
         gcs.send(f"wp load {DEMO}")
         gcs.wait_for("Sent all", 30)
-        gcs.wait_for("avoidd: mission loaded", 30)
+        status.wait_for("avoidd: mission loaded", 30)
         gcs.send("mode guided")
         _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
         end = time.monotonic() + 30
@@ -147,23 +190,24 @@ def flight(tmp_path_factory):
             assert time.monotonic() < end, "never armed"
             gcs.send("arm throttle")
             time.sleep(1.0)
-        gcs.wait_for("avoidd: item 3 reached", 90)
+        status.wait_for("avoidd: item 3 reached", 90)
         gcs.send("mode loiter")
         track = _wait_track(track_path, lambda t: t[-1].mode == CopterMode.LOITER, 5, "LOITER")
         switched = next(s.t_s for s in track if s.mode == CopterMode.LOITER)
         time.sleep(3.0)
         paused = _track(track_path)
         gcs.send("mode guided")
-        gcs.wait_for("avoidd: mission resumed", 10)
+        status.wait_for("avoidd: mission resumed", 10)
         gcs.send(f"wp load {moved_file}")
-        gcs.wait_for("avoidd: mission changed", 30)
+        status.wait_for("avoidd: mission changed", 30)
         _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 120, "landing")
         time.sleep(0.5)
         yield {"track": _track(track_path), "items": items, "moved": moved,
-               "switched": switched, "paused": paused, "gcs": gcs, "sim": sim}
+               "switched": switched, "paused": paused, "status": status}
     finally:
         for p in reversed(procs):
             p.stop()
+        status.close()
 
 
 def test_passes_every_waypoint_in_order_and_lands_at_the_last_item(flight):
@@ -185,7 +229,7 @@ def test_no_setpoints_after_pilot_selects_loiter(flight):
 
 
 def test_statustexts_reached_the_gcs(flight):
-    lines = flight["gcs"].lines
+    lines = flight["status"].texts
     for text in ("avoidd: mission loaded", "avoidd: mission started at item 1",
                  "avoidd: paused by pilot (LOITER)", "avoidd: mission resumed",
                  "avoidd: mission changed", "avoidd: item 7: landing", "avoidd: mission finished"):

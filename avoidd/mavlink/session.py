@@ -30,6 +30,8 @@ _TIMESYNC_PERIOD_S = 1.0
 # The autopilot's HEARTBEAT carries its mode: at 1 Hz a pilot's mode change would reach us
 # up to a second late, so we ask for it at 10 Hz and stop streaming within ~0.1 s.
 _HEARTBEAT_RATE_HZ = 10.0
+# HOME_POSITION and GPS_GLOBAL_ORIGIN as streams rather than one-shot requests: the origin
+# does not exist until the EKF has a position, and home moves when the vehicle arms.
 _SLOW_STREAMS_HZ = {
     "EXTENDED_SYS_STATE": 2.0,
     "SYS_STATUS": 1.0,
@@ -274,9 +276,6 @@ class CompanionSession:
         for name, rate_hz in rates.items():
             msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
             self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, 1e6 / rate_hz), now)
-        for name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
-            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
-            self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, (msg_id,), now)
 
     # -- API for the sequencer -----------------------------------------------------------------
 

@@ -203,13 +203,13 @@ class Autopilot:
         """Advance one physics step ending at sim time `t`."""
         self.t_s = t
         af = self.airframe
-        self.estimator.update(t, af.pos_ned, af.vel_ned)
         if not self.ekf_ready and t - self.boot_s >= self.options.ekf_ready_s:
             self._ekf_became_ready()
         wind = self.wind.step(dt)
         if not self.armed:
             self.controller.reset(self.est_pos, self.est_vel)
             af.step(dt, None, 0.0, wind)
+            self.estimator.update(t, af.pos_ned, af.vel_ned)
             return
         target, yaw_target = self.behaviour.step(self, t, dt)
         if target is None:
@@ -219,6 +219,8 @@ class Autopilot:
             thrust = self.controller.step(target, self.est_pos, self.est_vel, dt, af.on_ground)
         was_airborne = not af.on_ground
         af.step(dt, thrust, yaw_rate_command(yaw_target, af.yaw_rad), wind)
+        # The estimate of the state at `t`: reported now, flown on during the next step.
+        self.estimator.update(t, af.pos_ned, af.vel_ned)
         self._after_step(t, was_airborne)
 
     def _after_step(self, t: float, was_airborne: bool) -> None:

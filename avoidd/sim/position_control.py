@@ -3,8 +3,8 @@
 The reference (position, velocity, acceleration) moves toward the target with the speed,
 acceleration and jerk limits: desired velocity = feed-forward + square-root controller on the
 reference's position error, and the reference acceleration reaches toward it at most at the
-jerk limit. The airframe then tracks the reference with a cascaded P (position) / PI (velocity) loop on
-the *estimated* state, so wind needs no model and GPS noise becomes wobble.
+jerk limit. The airframe then tracks the reference with a cascaded P (position) / PI
+(velocity) loop on the *estimated* state, so wind needs no model and GPS noise becomes wobble.
 """
 
 from __future__ import annotations

@@ -37,6 +37,9 @@ SENSORS = (S.MAV_SYS_STATUS_SENSOR_3D_GYRO | S.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
            | S.MAV_SYS_STATUS_AHRS | S.MAV_SYS_STATUS_SENSOR_BATTERY)
 NEEDS_POSITION = S.MAV_SYS_STATUS_SENSOR_GPS | S.MAV_SYS_STATUS_AHRS
+# No fence is configured; as ArduPilot, its health bit still reads "not breached" (GCSs such as
+# MAVProxy announce "fence breach" otherwise).
+HEALTHY_EXTRA = S.MAV_SYS_STATUS_GEOFENCE
 
 
 class Telemetry:
@@ -83,7 +86,7 @@ class Telemetry:
                                    base, int(ap.mode), status, 3)
 
     def sys_status(self, now: float) -> MAVLinkMessage:
-        health = SENSORS if self.ap.ekf_ready else SENSORS & ~NEEDS_POSITION
+        health = (SENSORS if self.ap.ekf_ready else SENSORS & ~NEEDS_POSITION) | HEALTHY_EXTRA
         return _F.sys_status_encode(SENSORS, SENSORS, health, 150, 12600, 500, 100,
                                     0, 0, 0, 0, 0, 0)
 

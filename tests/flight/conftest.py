@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from avoidd.sim.vehicle import SimVehicle
 
 from avoidd.companion import Companion
 from avoidd.config import default_config
@@ -20,6 +19,7 @@ from avoidd.mission.wpl import read_wpl
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.harness import Harness, Pipe
 from avoidd.sim.options import SimOptions
+from avoidd.sim.vehicle import SimVehicle
 
 DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.waypoints"
 

@@ -7,11 +7,11 @@ import math
 import numpy as np
 from sim_testing import POS_VEL, POSITION_ONLY, VELOCITY_ONLY, World
 
-WITH_YAW = POSITION_ONLY & ~0x400  # MAVLink: type_mask bit 10 clear = use yaw
-WITH_YAW_RATE = POSITION_ONLY & ~0x800  # bit 11 clear = use yaw_rate
-
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
+
+WITH_YAW = POSITION_ONLY & ~0x400  # MAVLink: type_mask bit 10 clear = use yaw
+WITH_YAW_RATE = POSITION_ONLY & ~0x800  # bit 11 clear = use yaw_rate
 
 
 def _track(world: World, since: float) -> np.ndarray:
