@@ -153,7 +153,8 @@ class Autopilot:
         if (self.mode != CopterMode.GUIDED or not self.armed or not self.on_ground
                 or not math.isfinite(alt_above_home_m) or alt_above_home_m <= 0.0):
             return False
-        assert isinstance(self.behaviour, Guided)
+        if not isinstance(self.behaviour, Guided):
+            return False
         self.behaviour.takeoff(self, self.home_ned[2] - alt_above_home_m)
         return True
 

@@ -15,6 +15,7 @@ from avoidd.geo import GeoPoint
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.autopilot import FORCE_DISARM_MAGIC, Autopilot
+from avoidd.sim.msgfactory import FACTORY as _F
 from avoidd.sim.streams import StreamSchedule
 from avoidd.sim.telemetry import Telemetry
 from avoidd.sim.yaw_control import YawTarget
@@ -23,7 +24,6 @@ ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 FAILED = mavlink.MAV_RESULT_FAILED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 C = mavlink
-_F = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)  # message factory; never packs
 # Commands that ArduPilot Copter answers by switching mode.
 MODE_COMMANDS = {
     C.MAV_CMD_NAV_LAND: CopterMode.LAND, C.MAV_CMD_NAV_RETURN_TO_LAUNCH: CopterMode.RTL,

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
 from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
 from avoidd.sim.mission_store import MAX_ITEMS, MissionStore
+from avoidd.sim.msgfactory import FACTORY as _F
 
 REQUEST_RETRY_S = 1.0
 UPLOAD_TIMEOUT_S = 8.0
@@ -44,7 +45,6 @@ OTHER_COMMANDS = {
 SUPPORTED_COMMANDS = LOCATION_COMMANDS | OTHER_COMMANDS
 
 Send = Callable[[int, MAVLinkMessage], None]
-_F = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)  # message factory; never packs
 
 
 @dataclass
@@ -63,8 +63,7 @@ def validate_item(item: MissionItem) -> int:
         return mavlink.MAV_MISSION_ACCEPTED  # home: replaced by the real home anyway
     if item.command not in SUPPORTED_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED
-    params = (item.param1, item.param2, item.param3, item.param4, item.z)
-    if not all(math.isfinite(p) for p in params[:4]):
+    if not all(math.isfinite(p) for p in (item.param1, item.param2, item.param3, item.param4)):
         return mavlink.MAV_MISSION_INVALID_PARAM1
     if not math.isfinite(item.z):
         return mavlink.MAV_MISSION_INVALID_PARAM7

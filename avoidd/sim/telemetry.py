@@ -14,8 +14,7 @@ from avoidd.mavlink.codec import MAVLinkMessage, mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.autopilot import Autopilot
 from avoidd.sim.mission_store import MissionStore
-
-_F = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)  # message factory; never packs
+from avoidd.sim.msgfactory import FACTORY as _F
 
 # MAVLink: HEARTBEAT.base_mode. ArduPilot Copter sets GUIDED_ENABLED in these modes.
 GUIDED_FLAG_MODES = {CopterMode.AUTO, CopterMode.GUIDED, CopterMode.LOITER, CopterMode.RTL,

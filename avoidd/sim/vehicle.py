@@ -15,6 +15,7 @@ from avoidd.mission.items import MissionItem
 from avoidd.sim.autopilot import Autopilot
 from avoidd.sim.commands import Command, CommandHandler
 from avoidd.sim.mission_server import MissionServer
+from avoidd.sim.msgfactory import FACTORY as _F
 from avoidd.sim.options import SimOptions
 from avoidd.sim.routing import route
 from avoidd.sim.streams import StreamSchedule
@@ -24,7 +25,6 @@ from avoidd.sim.track import TrackSample
 SYSTEM_ID = 1
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 MAX_QUEUED_BYTES = 256 * 1024  # like a full UART buffer: beyond this, output is dropped
-_F = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
 
 
 @dataclass

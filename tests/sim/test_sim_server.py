@@ -53,7 +53,7 @@ async def _scenario(tmp_path: Path) -> dict:
         SimOptions(ekf_ready_s=0.5), tcp_port=tcp_port, udp_out=[("127.0.0.1", udp_port)],
         time_scale=10.0, track_path=track, ready=ready, stop=stop))
     await asyncio.wait_for(ready.wait(), 5.0)
-    result: dict = {}
+    result: dict = {"ready_wall_s": loop.time()}
     gcs = Codec(255, 190)
     reader, writer = await asyncio.open_connection("127.0.0.1", tcp_port)
     hb = await _read_until(reader, gcs, "HEARTBEAT")
@@ -90,8 +90,9 @@ def test_serve_over_tcp_and_udp(tmp_path: Path) -> None:
     assert r["mode_ack"] == mavlink.MAV_RESULT_ACCEPTED
     assert r["text_src"] == (1, 191)  # forwarded from the UDP link to the TCP link
     assert r["udp_timesync_tc1_s"] is not None
-    # time_scale 10: roughly 0.7 wall seconds in, the sim clock reads ~7 s
-    assert 4.0 < r["udp_attitude_boot_s"] < 20.0
+    # time_scale 10: the sim clock runs ten times the wall clock (streams lag up to 0.1 s)
+    expected = 10.0 * (r["wall_s"] - r["ready_wall_s"])
+    assert expected - 1.5 < r["udp_attitude_boot_s"] <= expected + 0.5
     track = r["track"]
     assert len(track) > 30
     times = [s["t_s"] for s in track]
