@@ -20,21 +20,19 @@ from avoidd.app import Daemon
 from avoidd.clock import Clock
 from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import default_config
-from avoidd.geo import GeoPoint
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.mission.items import MissionItem
-from avoidd.mission.steps import Frame, Land, Takeoff, Waypoint, to_steps
 from avoidd.mission.wpl import WplError, read_wpl
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.options import SimOptions
 from avoidd.sim.report import format_summary, summarize, write_flight_png
+from avoidd.sim.route import mission_route
 from avoidd.sim.server import serve
 from avoidd.sim.track import read_track
 from avoidd.systemd_notify import Notifier
 
 DEMO_MISSION = Path(__file__).resolve().parent.parent / "missions" / "demo.waypoints"
-NED = tuple[float, float, float]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,24 +50,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "Mission Planner to watch); 0: off")
     parser.add_argument("--timeout-s", type=float, default=600.0,
                         help="give up after this much simulated time")
-
-
-def planned_points(items: list[MissionItem], home: GeoPoint) -> list[NED]:
-    """The straight-segment route the mission describes, in NED from home, ground to ground."""
-    points: list[NED] = [(0.0, 0.0, 0.0)]
-    for step in to_steps(items, Frame(home, home)):
-        last = points[-1]
-        if isinstance(step, Takeoff):
-            points.append((last[0], last[1], -step.altitude_m))
-        elif isinstance(step, Waypoint):
-            n, e, d = step.position
-            points.append((last[0], last[1], d) if step.keep_horizontal else (n, e, d))
-        elif isinstance(step, Land):
-            n, e = (last[0], last[1]) if step.position is None else step.position[:2]
-            if (n, e) != last[:2]:
-                points.append((n, e, last[2]))
-            points.append((n, e, 0.0))
-    return points
 
 
 def _free_udp_port() -> int:
@@ -199,7 +179,7 @@ def main(args: argparse.Namespace) -> int:
             print(err, file=sys.stderr)
         return 1
     track = list(read_track(track_path))
-    points = planned_points(items, options.home)
+    points = mission_route(items, options.home)
     summary = summarize(track, points)
     png = args.out / "demo.png"
     write_flight_png(png, track, points, title=f"avoidd demo: {args.mission.name}")

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from avoidd.demo import planned_points
 from avoidd.mavlink.codec import Codec
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.wpl import read_wpl, write_wpl
 from avoidd.sim.options import SimOptions
+from avoidd.sim.report import summarize
+from avoidd.sim.route import mission_route
 from avoidd.sim.track import TrackSample, read_track
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -142,16 +143,6 @@ def _wait_track(path: Path, done, timeout_s: float, what: str) -> list[TrackSamp
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def _closest_in_order(track: list[TrackSample], points) -> list[float]:
-    misses, start = [], 0
-    for p in points:
-        dists = [math.dist((s.north_m, s.east_m, s.down_m), p) for s in track[start:]]
-        best = min(range(len(dists)), key=dists.__getitem__)
-        misses.append(dists[best])
-        start += best
-    return misses
-
-
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("e2e")
@@ -211,9 +202,9 @@ def flight(tmp_path_factory):
 
 
 def test_passes_every_waypoint_in_order_and_lands_at_the_last_item(flight):
-    points = planned_points(flight["moved"], SimOptions().home)
+    points = mission_route(flight["moved"], SimOptions().home)
     track = flight["track"]
-    misses = _closest_in_order(track, points[1:-1])
+    misses = summarize(track, points).waypoint_miss_m[1:-1]
     assert max(misses) < 0.5, misses
     last = track[-1]
     assert last.landed and not last.armed
