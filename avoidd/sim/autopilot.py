@@ -40,6 +40,8 @@ FORCE_DISARM_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that disarms i
 
 
 class Autopilot:
+    """ArduPilot Copter's vehicle logic over a point-mass airframe, stepped in sim time."""
+
     def __init__(self, options: SimOptions, boot_s: float) -> None:
         self.options = options
         self.boot_s = boot_s

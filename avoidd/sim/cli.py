@@ -50,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds per wall second (default 1.0)")
     parser.add_argument("--position-noise-m", default=str(_D.position_noise_m), metavar="M",
                         help="std dev of GPS noise on the reported position")
-    parser.add_argument("--wind-speed-m-s", default=str(_D.wind_speed_m_s), metavar="M_S")
+    parser.add_argument("--wind-speed-m-s", default=str(_D.wind_speed_m_s), metavar="M_S",
+                        help="steady wind speed")
     parser.add_argument("--wind-from-deg", default=str(_D.wind_from_deg), metavar="DEG",
                         help="direction the wind blows from")
     parser.add_argument("--gust-m-s", default=str(_D.gust_m_s), metavar="M_S",
@@ -59,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="arming is refused before this sim time")
     parser.add_argument("--home", default=f"{h.lat_deg},{h.lon_deg},{h.alt_m}",
                         metavar="LAT,LON,ALT", help="home and EKF origin (deg, deg, m AMSL)")
-    parser.add_argument("--seed", default=str(_D.seed), metavar="N")
+    parser.add_argument("--seed", default=str(_D.seed), metavar="N",
+                        help="seed of the GPS noise and gust random streams")
     parser.add_argument("--track", default=None, metavar="FILE",
                         help="append the true track as JSON lines to FILE")
 

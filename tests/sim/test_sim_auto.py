@@ -98,3 +98,19 @@ def test_mission_set_current_jumps_in_flight() -> None:
     t = world.vehicle.truth
     assert math.dist((t.north_m, t.east_m), (0, -30)) < 0.2
     assert "Reached command #2" not in gcs.texts()
+
+
+def test_do_jump_repeats_legs() -> None:
+    world, gcs = _ready()
+    items = mission()
+    jump = MissionItem(seq=4, frame=mavlink.MAV_FRAME_MISSION, command=mavlink.MAV_CMD_DO_JUMP,
+                       param1=2, param2=1)  # back to seq 2, once
+    rtl = MissionItem(seq=5, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                      command=mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    upload(gcs, [items[0], items[1], wp(2, 15, 0, 10), wp(3, 15, 15, 10), jump, rtl])
+    gcs.set_mode(CopterMode.GUIDED)
+    gcs.arm()
+    gcs.set_mode(CopterMode.AUTO)
+    assert world.run_until(lambda: not world.vehicle.truth.armed, 120.0)
+    reached = [m.seq for m in gcs.received("MISSION_ITEM_REACHED")]
+    assert reached == [1, 2, 3, 2, 3, 5]
