@@ -36,7 +36,10 @@ def _norm(a: NED) -> float:
 
 
 class PathFollower:
-    def __init__(self, path: Path, limits: FollowerLimits, yaw_rad: float | None = None) -> None:
+    def __init__(self, path: Path, limits: FollowerLimits, yaw_rad: float | None = None,
+                 velocity_ned: NED = (0.0, 0.0, 0.0)) -> None:
+        """`velocity_ned`: the vehicle's velocity now; a path started in motion (a replan,
+        a changed mission) keeps the speed the vehicle has along it instead of braking."""
         if len(path.points) < 2:
             path = Path((path.points[0], path.points[0]))
         self.path = path
@@ -44,8 +47,10 @@ class PathFollower:
         self._seg_len = [_norm(_sub(b, a)) for a, b in zip(path.points, path.points[1:])]
         self.length_m = sum(self._seg_len)
         self._s = 0.0  # arc length of the reference
-        self._v = 0.0  # reference speed
         self._yaw = yaw_rad
+        _, tangent = self.point_at(0.0)
+        along = sum(t * v for t, v in zip(tangent, velocity_ned))
+        self._v = min(max(along, 0.0), limits.speed_m_s)  # reference speed
 
     @property
     def remaining_m(self) -> float:

@@ -8,6 +8,7 @@ setpoint encoding. It decides nothing about flying: that is the mission sequence
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections import deque
@@ -91,6 +92,12 @@ class SessionSettings:
     mission_refresh_s: float = 5.0
     mission_item_timeout_s: float = 0.5
     mission_item_retries: int = 5
+
+
+def _plan_of(items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
+    """What makes two downloads the same mission: item 0 is home on ArduPilot and moves when
+    the vehicle arms, and `current` only marks progress; neither is a change of plan."""
+    return tuple(dataclasses.replace(item, current=0) for item in items[1:])
 
 
 class CompanionSession:
@@ -261,8 +268,7 @@ class CompanionSession:
             self.events.append(MissionDownloadFailed(dl.error or "unknown"))
             return
         items = tuple(dl.result())
-        # Item 0 is home on ArduPilot and moves when the vehicle arms; it is not a change.
-        changed = self.mission is None or self.mission[1:] != items[1:]
+        changed = self.mission is None or _plan_of(self.mission) != _plan_of(items)
         self.mission = items
         self.events.append(MissionLoaded(items, changed))
 

@@ -104,12 +104,13 @@ class MissionSequencer:
         if not changed and self.items:
             return
         had_mission = bool(self.steps)
+        resume_seq = self._current_seq()
         self.items = items
         self.steps = []
         self._frame = None
         if had_mission and self.phase in (Phase.ACTIVE, Phase.PAUSED):
             self.port.statustext(f"mission changed: {len(items) - 1} items, "
-                                 f"continuing at item {self._current_seq()}")
+                                 f"continuing at item {resume_seq}")
             self._leg = None  # re-plan the current item toward its new position
         elif self.phase == Phase.FINISHED:
             self.phase = Phase.IDLE
@@ -155,6 +156,7 @@ class MissionSequencer:
             if not self._may_start(mode, now):
                 return
             self._start()
+            self._show_progress(now)
         if self.phase == Phase.ACTIVE and state.position is not None:
             self._run(state, now, dt)
 
@@ -206,6 +208,14 @@ class MissionSequencer:
         self.index += 1
         self._leg = None
         self._takeoff_sent = False
+        self._show_progress(now)
+
+    def _show_progress(self, now: float) -> None:
+        """Make the autopilot's current item ours, so the GCS shows where the mission is
+        (and AUTO, if the pilot selects it, would carry on from there)."""
+        if self.index < len(self.steps):
+            self.port.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
+                              (self.steps[self.index].seq,), now)
 
     def _run(self, state: VehicleState, now: float, dt: float) -> None:
         # Instantaneous steps run back to back in one tick; a flying step returns.
@@ -305,7 +315,8 @@ class MissionSequencer:
                 return False
             yaw = state.attitude.value.yaw_rad if state.attitude else None
             limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2)
-            leg.follower = PathFollower(result, limits, yaw)
+            velocity = state.position.value.velocity  # type: ignore[union-attr]
+            leg.follower = PathFollower(result, limits, yaw, velocity)
         leg.follower.set_speed(self.speed_m_s)
         sp = leg.follower.step(here, dt)
         self._send(sp, now)

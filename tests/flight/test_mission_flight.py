@@ -31,6 +31,8 @@ def test_demo_mission_flies_every_waypoint_in_order_and_lands(demo_items):
     assert "avoidd: item 6 reached" in texts
     assert "avoidd: item 7: landing" in texts
     assert texts[-1] == "avoidd: mission finished"
+    assert f.sim.autopilot.mission.current_seq == 7  # the GCS saw the progress item by item
+    assert not any("mission changed" in t for t in texts)  # progress is not a new mission
     assert f.sim.statustexts_seen  # what reached the GCS went through the vehicle's routing
 
 

@@ -47,3 +47,13 @@ def test_reference_waits_for_a_lagging_vehicle():
     sps = _fly(follower, lag=1.0, steps=400)  # the vehicle never moves from the start
     assert max(sp.position_ned[0] for sp in sps) <= 2.0 + 5.0 * 0.05
     assert not follower.done
+
+
+def test_a_path_started_in_motion_keeps_the_speed_along_it():
+    path = Path(((0, 0, -5), (30, 0, -5)))
+    moving = PathFollower(path, FollowerLimits(4.0, 2.0), velocity_ned=(3.0, 1.0, 0.0))
+    assert math.hypot(*moving.step((0, 0, -5), 0.05).velocity_ned) == pytest.approx(3.1)
+    backwards = PathFollower(path, FollowerLimits(4.0, 2.0), velocity_ned=(-3.0, 0.0, 0.0))
+    assert math.hypot(*backwards.step((0, 0, -5), 0.05).velocity_ned) == pytest.approx(0.1)
+    fast = PathFollower(path, FollowerLimits(4.0, 2.0), velocity_ned=(9.0, 0.0, 0.0))
+    assert math.hypot(*fast.step((0, 0, -5), 0.05).velocity_ned) == pytest.approx(4.0)
