@@ -46,14 +46,15 @@ def _free_udp_port() -> int:
 class Process:
     """A child process whose output lines are collected by a thread, for waiting on text."""
 
-    def __init__(self, name: str, argv: list[str], stdin: bool = False) -> None:
+    def __init__(self, name: str, argv: list[str], stdin: bool = False,
+                 cwd: Path = ROOT) -> None:
         self.name = name
         self.lines: list[str] = []
         self._new: queue.Queue[str] = queue.Queue()
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1", HOME=str(cwd))
         self.proc = subprocess.Popen(
             argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=ROOT)
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=cwd)
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -168,7 +169,7 @@ def flight(tmp_path_factory):
         status = StatusListener()
         gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
                                    f"--out=udpout:127.0.0.1:{status.port}",
-                                   "--no-state", "--nowait"], stdin=True)
+                                   "--no-state", "--nowait"], stdin=True, cwd=tmp)
         procs.append(gcs)
         gcs.wait_for("online system 1", 30)
         gcs.send(f"wp load {DEMO}")
