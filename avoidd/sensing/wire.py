@@ -56,7 +56,7 @@ def unpack_header(data: bytes) -> FrameHeader:
     magic, seq, t_us, w, h, fx, fy, cx, cy, scale = HEADER.unpack(data)
     if magic != MAGIC:
         raise WireError(f"bad magic {magic!r}")
-    if not (0 < w and 0 < h and w * h <= MAX_PIXELS):
+    if not (w > 0 and h > 0 and w * h <= MAX_PIXELS):
         raise WireError(f"bad frame size {w}x{h}")
     return FrameHeader(seq, t_us, w, h, fx, fy, cx, cy, scale)
 
