@@ -7,6 +7,7 @@ only pumps bytes and time through it; tests and the in-memory simulator drive it
 from __future__ import annotations
 
 import logging
+from typing import Protocol
 
 from avoidd.config import Config
 from avoidd.mavlink.codec import mavlink
@@ -20,6 +21,7 @@ from avoidd.mavlink.session import (
     SessionSettings,
 )
 from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
+from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.registry import make_planner
 
 log = logging.getLogger(__name__)
@@ -55,8 +57,16 @@ def sequencer_settings(config: Config) -> SequencerSettings:
     )
 
 
+class PoseSink(Protocol):
+    """Where vehicle poses go for perception (a PoseRing shared with the worker process)."""
+
+    autopilot_offset_s: float | None
+
+    def write(self, sample: PoseSample) -> None: ...
+
+
 class Companion:
-    def __init__(self, config: Config, now: float) -> None:
+    def __init__(self, config: Config, now: float, poses: PoseSink | None = None) -> None:
         self.config = config
         self.session = CompanionSession(session_settings(config), now)
         self.sequencer = MissionSequencer(
@@ -64,6 +74,8 @@ class Companion:
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
         self._next_tick_s = now
         self.last_tick_s: float | None = None
+        self.poses = poses
+        self._last_pose_ms: int | None = None
 
     @property
     def link_up(self) -> bool:
@@ -72,6 +84,25 @@ class Companion:
     def receive(self, data: bytes, now: float) -> None:
         self.session.receive(data, now)
         self._handle_events(now)
+        if self.poses is not None:
+            self._feed_pose(now)
+
+    def _feed_pose(self, now: float) -> None:
+        """Each new LOCAL_POSITION_NED, with the latest attitude, stamped on our clock via
+        TIMESYNC: that stamp is what camera frames are matched against."""
+        state = self.session.state
+        if state.position is None or state.attitude is None:
+            return
+        pos = state.position.value
+        if pos.time_boot_ms == self._last_pose_ms:
+            return
+        self._last_pose_ms = pos.time_boot_ms
+        t_s = self.session.timesync.to_local(pos.time_boot_ms)
+        att = state.attitude.value
+        assert self.poses is not None
+        self.poses.autopilot_offset_s = self.session.timesync.offset_s
+        self.poses.write(PoseSample(now if t_s is None else t_s, pos.ned, att.roll_rad,
+                                    att.pitch_rad, att.yaw_rad))
 
     def poll(self, now: float) -> bytes:
         """Run the setpoint loop when due and return the bytes to send."""

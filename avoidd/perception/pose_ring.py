@@ -34,11 +34,24 @@ class PoseRing:
         self.slots = slots
         self._buf = ctx.RawArray("d", slots * FIELDS)
         self._count = ctx.RawValue("q", 0)
+        self._offset = ctx.RawValue("d", float("nan"))
         self._read = 0
         self.lost = 0
 
     def __getstate__(self) -> dict:
-        return {"slots": self.slots, "_buf": self._buf, "_count": self._count}
+        return {"slots": self.slots, "_buf": self._buf, "_count": self._count,
+                "_offset": self._offset}
+
+    @property
+    def autopilot_offset_s(self) -> float | None:
+        """Our clock minus the autopilot's boot clock (TIMESYNC), for cameras stamped in
+        autopilot time such as the simulator's; None until the MAVLink side knows it."""
+        value = self._offset.value
+        return None if value != value else value
+
+    @autopilot_offset_s.setter
+    def autopilot_offset_s(self, value: float | None) -> None:
+        self._offset.value = float("nan") if value is None else value
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)

@@ -27,7 +27,7 @@ def test_a_reader_that_falls_behind_loses_the_oldest_and_counts_them():
 
 
 def _child(ring: PoseRing, out) -> None:
-    out.send([s.t_s for s in ring.read_new()])
+    out.send(([s.t_s for s in ring.read_new()], ring.autopilot_offset_s))
 
 
 def test_shared_with_a_spawned_process():
@@ -35,9 +35,11 @@ def test_shared_with_a_spawned_process():
     ring = PoseRing(slots=32, ctx=ctx)
     for i in range(10):
         ring.write(_sample(i))
+    assert ring.autopilot_offset_s is None
+    ring.autopilot_offset_s = 12.5
     parent, child = ctx.Pipe()
     proc = ctx.Process(target=_child, args=(ring, child))
     proc.start()
-    assert parent.recv() == [float(i) for i in range(10)]
+    assert parent.recv() == ([float(i) for i in range(10)], 12.5)
     proc.join(10)
     assert proc.exitcode == 0
