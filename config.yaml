@@ -56,6 +56,107 @@ guidance:
   # Metres: take-off is complete within this distance of the target altitude, 0.05..5.
   takeoff_alt_tolerance_m: 0.3
 
+camera:
+  # Where depth frames come from: sim (the simulator's camera socket), v4l2 (the depth node
+  # of a RealSense D4xx through V4L2), replay (a recording made with `avoidd record`, or a
+  # folder of 16-bit PNGs), or none. With none the map stays empty and unknown, so the
+  # daemon never flies into space it has not seen.
+  source: "sim"
+  # Unix socket of the simulator's camera (`avoidd sim --camera-socket`).
+  sim_socket: "/tmp/avoidd-camera.sock"
+  # V4L2 device of the depth stream; `v4l2-ctl --list-devices` lists the RealSense nodes
+  # and `v4l2-ctl -d /dev/videoN --list-formats` shows which one offers Z16.
+  device: "/dev/video2"
+  # Recording folder or PNG folder for source: replay.
+  replay_path: ""
+  # Depth image width in pixels, 16..1280.
+  width: 640
+  # Depth image height in pixels, 16..800.
+  height: 480
+  # Frames per second requested from a v4l2 camera, 1..90.
+  fps: 30
+  # Depth intrinsics in pixels. For a real camera read them off with
+  # `rs-enumerate-devices -c` (the "Intrinsic of Depth" block for your resolution: fx, fy,
+  # ppx = cx, ppy = cy). The defaults are a D435 at 640x480.
+  # Focal length x.
+  fx: 382.0
+  # Focal length y.
+  fy: 382.0
+  # Principal point x.
+  cx: 320.0
+  # Principal point y.
+  cy: 240.0
+  # Metres per depth unit ("Depth Scale" in rs-enumerate-devices; 0.001 on a D4xx).
+  depth_scale_m: 0.001
+  # Seconds from exposure to arrival, subtracted from v4l2 frame stamps, 0..0.5.
+  latency_s: 0.0
+  # Camera position in the body frame in metres, -2..2: forward of the body origin,
+  mount_x_m: 0.10
+  # right of it,
+  mount_y_m: 0.0
+  # and below it.
+  mount_z_m: 0.0
+  # Camera orientation from looking straight forward, in degrees: roll about the optical
+  # axis (-180..180),
+  mount_roll_deg: 0.0
+  # pitch, up positive (-90..90),
+  mount_pitch_deg: 0.0
+  # yaw, right positive (-180..180); 90 = looking right.
+  mount_yaw_deg: 0.0
+
+perception:
+  # Metres: closer depths are dropped, 0.05..5.
+  min_depth_m: 0.3
+  # Metres: further depths are dropped, 0.5..20.
+  max_depth_m: 5.0
+  # Median filter size on the depth image: 0 (off), 3 or 5.
+  median_ksize: 5
+  # A pixel further than this many metres per metre of depth from its neighbours is a
+  # flying pixel (a stereo artefact at depth edges) and is dropped, 0.01..1.
+  flying_pixel_m: 0.1
+  # Keep every n-th pixel in each direction: 1, 2 or 4.
+  decimation: 2
+  # Voxels (at map.resolution_m) with fewer points than this are treated as noise, 1..50.
+  min_points_per_voxel: 2
+  # Half extents in metres of the box around the body origin whose points are the airframe
+  # itself (props, legs), 0..2: forward,
+  airframe_half_x_m: 0.35
+  # sideways,
+  airframe_half_y_m: 0.35
+  # and vertical.
+  airframe_half_z_m: 0.2
+  # Metres: points this close to the ground are dropped while the vehicle is near it, so the
+  # take-off pad is not an obstacle, 0..1.
+  ground_clearance_m: 0.15
+  # Seconds: a frame with no vehicle pose this close in time is dropped, 0.005..0.5.
+  pose_tolerance_s: 0.05
+
+map:
+  # Voxel size of the OctoMap in metres, 0.02..1 (the thesis used 0.1).
+  resolution_m: 0.1
+  # Occupancy probability of a hit, 0.51..0.99.
+  prob_hit: 0.7
+  # Occupancy probability of a miss, 0.01..0.49.
+  prob_miss: 0.4
+  # Lower clamping probability, 0.001..0.49.
+  clamping_min: 0.12
+  # Upper clamping probability, 0.51..0.999.
+  clamping_max: 0.97
+  # Metres: rays carve free space up to this range, 0.5..20.
+  max_range_m: 5.0
+  # Rolling window kept around the vehicle in metres, so memory stays bounded on long
+  # flights: north extent, 4..200,
+  window_x_m: 20.0
+  # east extent, 4..200,
+  window_y_m: 20.0
+  # and height, 2..100.
+  window_z_m: 8.0
+  # Seconds after which voxels of an obstacle that moved away, and that new rays show free,
+  # are gone, 0.1..10.
+  dynamic_clear_s: 1.0
+  # Map snapshots per second handed to the planner, 0.5..30.
+  snapshot_rate_hz: 5.0
+
 planning:
   # Path planner: straight_line (more planners come later).
   planner: "straight_line"

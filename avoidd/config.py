@@ -25,7 +25,10 @@ from avoidd.errors import AvoiddError
 from avoidd.mavlink.link_url import LinkUrl, parse_link_url
 
 __all__ = [
+    "CameraConfig",
     "Config",
+    "MapConfig",
+    "PerceptionConfig",
     "ConfigError",
     "GuidanceConfig",
     "LinkConfig",
@@ -194,6 +197,97 @@ class GuidanceConfig(_Section):
     )
 
 
+def _one_of(value: int, allowed: tuple[int, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{value} is not allowed (choose one of: "
+                         f"{', '.join(map(str, allowed))})")
+
+
+@dataclass(frozen=True)
+class CameraConfig(_Section):
+    """The depth camera: where frames come from, its intrinsics, and how it is mounted."""
+
+    SECTION: ClassVar[str] = "camera"
+
+    source: str = _setting(
+        "sim", "sim (the simulator's camera socket), v4l2 (a RealSense depth node), "
+        "replay (a recording), or none (no camera: never flies where it has not seen)",
+        choices=("sim", "v4l2", "replay", "none"))
+    sim_socket: str = _setting("/tmp/avoidd-camera.sock", "simulator camera socket path")
+    device: str = _setting("/dev/video2", "V4L2 device of the depth stream (v4l2)")
+    replay_path: str = _setting("", "recording folder or PNG folder (replay)")
+    width: int = _setting(640, "depth image width in pixels", min=16, max=1280)
+    height: int = _setting(480, "depth image height in pixels", min=16, max=800)
+    fps: int = _setting(30, "frames per second requested (v4l2)", min=1, max=90)
+    fx: float = _setting(382.0, "focal length x in pixels", min=10, max=5000)
+    fy: float = _setting(382.0, "focal length y in pixels", min=10, max=5000)
+    cx: float = _setting(320.0, "principal point x in pixels", min=0, max=1280)
+    cy: float = _setting(240.0, "principal point y in pixels", min=0, max=800)
+    depth_scale_m: float = _setting(0.001, "metres per depth unit", min=1e-5, max=0.1)
+    latency_s: float = _setting(0.0, "exposure-to-arrival delay subtracted from v4l2 stamps",
+                                min=0, max=0.5)
+    mount_x_m: float = _setting(0.10, "camera position forward of the body origin", min=-2,
+                                max=2)
+    mount_y_m: float = _setting(0.0, "camera position right of the body origin", min=-2, max=2)
+    mount_z_m: float = _setting(0.0, "camera position below the body origin", min=-2, max=2)
+    mount_roll_deg: float = _setting(0.0, "camera roll about its optical axis", min=-180,
+                                     max=180)
+    mount_pitch_deg: float = _setting(0.0, "camera tilt, up positive", min=-90, max=90)
+    mount_yaw_deg: float = _setting(0.0, "camera heading from forward, right positive",
+                                    min=-180, max=180)
+
+
+@dataclass(frozen=True)
+class PerceptionConfig(_Section):
+    """Turning depth frames into map updates: the thesis's filters, done in the image."""
+
+    SECTION: ClassVar[str] = "perception"
+
+    min_depth_m: float = _setting(0.3, "closer depths are dropped", min=0.05, max=5)
+    max_depth_m: float = _setting(5.0, "further depths are dropped (they only carve free "
+                                  "space up to map.max_range_m)", min=0.5, max=20)
+    median_ksize: int = _setting(5, "median filter size, 0 = off", min=0, max=5,
+                                 check=lambda v: _one_of(v, (0, 3, 5)))
+    flying_pixel_m: float = _setting(0.1, "drop a pixel this far (per metre of depth) from "
+                                     "its neighbours", min=0.01, max=1)
+    decimation: int = _setting(2, "keep every n-th pixel in each direction (1, 2 or 4)",
+                               min=1, max=4, check=lambda v: _one_of(v, (1, 2, 4)))
+    min_points_per_voxel: int = _setting(2, "voxels with fewer points are noise", min=1,
+                                         max=50)
+    airframe_half_x_m: float = _setting(0.35, "half length of the airframe box ignored",
+                                        min=0, max=2)
+    airframe_half_y_m: float = _setting(0.35, "half width of the airframe box ignored", min=0,
+                                        max=2)
+    airframe_half_z_m: float = _setting(0.2, "half height of the airframe box ignored", min=0,
+                                        max=2)
+    ground_clearance_m: float = _setting(0.15, "points this close to the ground are dropped "
+                                         "while near it (take-off pad)", min=0, max=1)
+    pose_tolerance_s: float = _setting(0.05, "a frame with no pose this close in time is "
+                                       "dropped", min=0.005, max=0.5)
+
+
+@dataclass(frozen=True)
+class MapConfig(_Section):
+    """The OctoMap local map."""
+
+    SECTION: ClassVar[str] = "map"
+
+    resolution_m: float = _setting(0.1, "voxel size", min=0.02, max=1)
+    prob_hit: float = _setting(0.7, "occupancy probability of a hit", min=0.51, max=0.99)
+    prob_miss: float = _setting(0.4, "occupancy probability of a miss", min=0.01, max=0.49)
+    clamping_min: float = _setting(0.12, "lower clamping probability", min=0.001, max=0.49)
+    clamping_max: float = _setting(0.97, "upper clamping probability", min=0.51, max=0.999)
+    max_range_m: float = _setting(5.0, "rays carve free space up to this range", min=0.5,
+                                  max=20)
+    window_x_m: float = _setting(20.0, "rolling window length (north) kept around the vehicle",
+                                 min=4, max=200)
+    window_y_m: float = _setting(20.0, "rolling window width (east)", min=4, max=200)
+    window_z_m: float = _setting(8.0, "rolling window height", min=2, max=100)
+    dynamic_clear_s: float = _setting(1.0, "seen-free voxels of moving obstacles are gone "
+                                      "after this", min=0.1, max=10)
+    snapshot_rate_hz: float = _setting(5.0, "map snapshots for the planner", min=0.5, max=30)
+
+
 @dataclass(frozen=True)
 class PlanningConfig(_Section):
     """Which path planner runs."""
@@ -221,6 +315,9 @@ class Config:
     link: LinkConfig = field(default_factory=LinkConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    map: MapConfig = field(default_factory=MapConfig)
     planning: PlanningConfig = field(default_factory=PlanningConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
 

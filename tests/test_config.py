@@ -262,9 +262,9 @@ def test_unknown_section_is_named_with_a_suggestion() -> None:
 
 
 def test_unknown_section_without_a_close_match_lists_the_sections() -> None:
-    assert error_of({"camera": {}}) == (
-        "config.yaml: camera: unknown section "
-        "(allowed sections: link, mission, guidance, planning, logging)"
+    assert error_of({"telemetry": {}}) == (
+        "config.yaml: telemetry: unknown section "
+        "(allowed sections: link, mission, guidance, camera, perception, map, planning, logging)"
     )
 
 
@@ -303,7 +303,7 @@ def test_non_mapping_document_is_an_error(tmp_path: Path, text: str, got: str) -
         load_config(path)
     assert str(info.value) == (
         f"{path}: expected a mapping of sections "
-        f"(link, mission, guidance, planning, logging), got {got}"
+        f"(link, mission, guidance, camera, perception, map, planning, logging), got {got}"
     )
 
 
@@ -410,3 +410,12 @@ def test_check_config_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 def test_check_config_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert check_config_main(str(tmp_path / "absent.yaml")) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_perception_sizes_take_only_their_allowed_values() -> None:
+    assert error_of({"perception": {"median_ksize": 4}}) == (
+        "config.yaml: perception.median_ksize: 4 is not allowed (choose one of: 0, 3, 5)")
+    assert error_of({"perception": {"decimation": 3}}) == (
+        "config.yaml: perception.decimation: 3 is not allowed (choose one of: 1, 2, 4)")
+    assert error_of({"camera": {"source": "realsense"}}).startswith(
+        "config.yaml: camera.source: 'realsense' is not allowed")

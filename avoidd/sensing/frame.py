@@ -1,0 +1,119 @@
+"""A depth frame and the pinhole intrinsics it is read with, checked once where it enters.
+
+Every source builds frames with `DepthFrame.checked`, so the filters can trust dtype, shape and
+timestamp without re-checking them each frame. Depth is in device units (uint16, 0 = no
+return); `Intrinsics.depth_scale_m` turns units into metres along the optical axis (z).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from avoidd.errors import AvoiddError
+
+__all__ = ["DepthFrame", "FrameError", "Intrinsics"]
+
+
+class FrameError(AvoiddError):
+    """A depth frame or its intrinsics cannot be used: wrong size, type, or parameters."""
+
+
+def _finite_positive(value: float) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole model of the depth image: pixels (u right, v down) <-> camera optical frame."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    depth_scale_m: float = 0.001
+
+    def validate(self) -> Intrinsics:
+        """Raise FrameError naming the first unusable field; returns self for chaining."""
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise FrameError(f"intrinsics.{name} must be a positive integer, got {value!r}")
+        for name in ("fx", "fy", "depth_scale_m"):
+            if not _finite_positive(getattr(self, name)):
+                raise FrameError(f"intrinsics.{name} must be finite and > 0, "
+                                 f"got {getattr(self, name)!r}")
+        for name, size in (("cx", self.width), ("cy", self.height)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)
+                    and 0.0 <= value <= size):
+                raise FrameError(f"intrinsics.{name} must lie inside the image [0, {size}], "
+                                 f"got {value!r}")
+        return self
+
+    def decimated(self, factor: int) -> Intrinsics:
+        """Intrinsics of the image whose pixel (u', v') is the block [f*u', f*u' + f) of this one.
+
+        The block's centre is at f*u' + (f - 1)/2, hence the shifted principal point.
+        """
+        if factor == 1:
+            return self
+        offset = (factor - 1) / 2.0
+        return Intrinsics(width=-(-self.width // factor), height=-(-self.height // factor),
+                          fx=self.fx / factor, fy=self.fy / factor,
+                          cx=(self.cx - offset) / factor, cy=(self.cy - offset) / factor,
+                          depth_scale_m=self.depth_scale_m)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Intrinsics:
+        """Build and validate from a mapping (a recording line, a config section)."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise FrameError(f"intrinsics: unknown key(s) {', '.join(unknown)}")
+        try:
+            return cls(**data).validate()
+        except TypeError as err:
+            raise FrameError(f"intrinsics: {err}") from err
+
+
+@dataclass(frozen=True, eq=False)
+class DepthFrame:
+    """One depth image, stamped on our clock (seconds) when the scene was seen."""
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    t_s: float
+    seq: int
+
+    @classmethod
+    def checked(cls, depth: np.ndarray, intrinsics: Intrinsics, t_s: float,
+                seq: int) -> DepthFrame:
+        """Build a frame, raising FrameError for anything the filters could not trust."""
+        intrinsics.validate()
+        if not isinstance(depth, np.ndarray):
+            raise FrameError(f"depth must be a numpy array, got {type(depth).__name__}")
+        if depth.ndim != 2:
+            raise FrameError(f"depth must be 2-D (H, W), got shape {depth.shape}")
+        if depth.dtype != np.uint16:
+            raise FrameError(f"depth must be uint16, got {depth.dtype}")
+        expected = (intrinsics.height, intrinsics.width)
+        if depth.shape != expected:
+            raise FrameError(f"depth is {depth.shape[0]}x{depth.shape[1]} (HxW) but the "
+                             f"intrinsics say {expected[0]}x{expected[1]}")
+        if not depth.flags.c_contiguous:
+            raise FrameError("depth must be C-contiguous")
+        if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+            raise FrameError(f"t_s must be a finite number of seconds, got {t_s!r}")
+        if isinstance(seq, bool) or not isinstance(seq, (int, np.integer)) or seq < 0:
+            raise FrameError(f"seq must be a non-negative integer, got {seq!r}")
+        return cls(depth, intrinsics, float(t_s), int(seq))
