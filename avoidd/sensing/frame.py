@@ -8,6 +8,7 @@ return); `Intrinsics.depth_scale_m` turns units into metres along the optical ax
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -23,8 +24,13 @@ class FrameError(AvoiddError):
     """A depth frame or its intrinsics cannot be used: wrong size, type, or parameters."""
 
 
-def _finite_positive(value: float) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+def _finite(value: Any) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def _finite_positive(value: Any) -> bool:
+    return _finite(value) and value > 0
 
 
 @dataclass(frozen=True)
@@ -43,7 +49,7 @@ class Intrinsics:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
         for name in ("width", "height"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+            if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value <= 0:
                 raise FrameError(f"intrinsics.{name} must be a positive integer, got {value!r}")
         for name in ("fx", "fy", "depth_scale_m"):
             if not _finite_positive(getattr(self, name)):
@@ -51,27 +57,29 @@ class Intrinsics:
                                  f"got {getattr(self, name)!r}")
         for name, size in (("cx", self.width), ("cy", self.height)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)
-                    and 0.0 <= value <= size):
+            if not (_finite(value) and 0.0 <= value <= size):
                 raise FrameError(f"intrinsics.{name} must lie inside the image [0, {size}], "
                                  f"got {value!r}")
         return self
 
     def decimated(self, factor: int) -> Intrinsics:
-        """Intrinsics of the image whose pixel (u', v') is the block [f*u', f*u' + f) of this one.
+        """Intrinsics of the image whose pixel (u', v') is the block [f*u', f*u' + f) of this one
+        (a remainder narrower than a block is cropped).
 
         The block's centre is at f*u' + (f - 1)/2, hence the shifted principal point.
         """
         if factor == 1:
             return self
         offset = (factor - 1) / 2.0
-        return Intrinsics(width=-(-self.width // factor), height=-(-self.height // factor),
+        return Intrinsics(width=self.width // factor, height=self.height // factor,
                           fx=self.fx / factor, fy=self.fy / factor,
                           cx=(self.cx - offset) / factor, cy=(self.cy - offset) / factor,
                           depth_scale_m=self.depth_scale_m)
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain Python numbers, ready for JSON."""
+        return {k: (int(v) if k in ("width", "height") else float(v))
+                for k, v in asdict(self).items()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Intrinsics:
@@ -112,8 +120,8 @@ class DepthFrame:
                              f"intrinsics say {expected[0]}x{expected[1]}")
         if not depth.flags.c_contiguous:
             raise FrameError("depth must be C-contiguous")
-        if isinstance(t_s, bool) or not isinstance(t_s, (int, float)) or not math.isfinite(t_s):
+        if not _finite(t_s):
             raise FrameError(f"t_s must be a finite number of seconds, got {t_s!r}")
-        if isinstance(seq, bool) or not isinstance(seq, (int, np.integer)) or seq < 0:
+        if not isinstance(seq, numbers.Integral) or isinstance(seq, bool) or seq < 0:
             raise FrameError(f"seq must be a non-negative integer, got {seq!r}")
         return cls(depth, intrinsics, float(t_s), int(seq))
