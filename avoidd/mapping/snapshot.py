@@ -1,0 +1,92 @@
+"""What the planner process receives: an immutable, serialised copy of the local map.
+
+`binary` is octomap's `writeBinary()` format (occupied / free / unknown per voxel, no
+probabilities): ~2 bits per node, readable by octomap and, header stripped, by fcl.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import octomap
+
+if TYPE_CHECKING:
+    import fcl
+
+_DATA_MARKER = b"\ndata\n"
+
+
+@dataclass(frozen=True)
+class MapSnapshot:
+    """The map at `t_s`; `bbox` is (min corner, max corner) of the rolling window in NED."""
+
+    binary: bytes
+    resolution_m: float
+    t_s: float
+    num_leaves: int
+    bbox: tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+def data_stream(binary: bytes) -> bytes:
+    """The node stream of a `writeBinary()` file: everything after the `data` header line."""
+    at = binary.find(_DATA_MARKER)
+    if not binary.startswith(b"# Octomap OcTree binary file") or at < 0:
+        raise ValueError("not an octomap writeBinary() file")
+    return binary[at + len(_DATA_MARKER):]
+
+
+def octree_from_snapshot(s: MapSnapshot) -> octomap.OcTree:
+    """An octomap tree of the snapshot (occupied leaves at the clamping maximum)."""
+    tree = octomap.OcTree(s.resolution_m)
+    if not tree.readBinary(s.binary):
+        raise ValueError("octomap could not read the snapshot")
+    return tree
+
+
+def fcl_octree(s: MapSnapshot) -> fcl.OcTree:
+    """An fcl collision octree of the snapshot; unknown space counts as free in fcl.
+
+    fcl reads the bare node stream as C chars: the header must go (fcl would parse it as
+    nodes and build a wrong tree without any error) and bytes above 127 must be signed.
+    """
+    import fcl
+
+    raw = np.frombuffer(data_stream(s.binary), dtype=np.int8)
+    return fcl.OcTree(s.resolution_m, raw.tolist())
+
+
+def fcl_box_collides(tree: fcl.OcTree, center: np.ndarray, half_extents: np.ndarray,
+                     yaw_rad: float = 0.0) -> bool:
+    """Whether a box (yawed about NED down) overlaps an occupied voxel of the fcl tree."""
+    import fcl
+
+    size = 2.0 * np.asarray(half_extents, float)
+    c, s_ = math.cos(yaw_rad), math.sin(yaw_rad)
+    rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    box = fcl.CollisionObject(fcl.Box(*size), fcl.Transform(rot, np.asarray(center, float)))
+    octree = fcl.CollisionObject(tree, fcl.Transform())
+    return fcl.collide(box, octree, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+
+
+class FclBoxChecker:
+    """Box-vs-map checks in a loop: reuses the fcl objects that `fcl_box_collides` builds
+    on every call (~3 us per check instead of ~11 us)."""
+
+    def __init__(self, tree: fcl.OcTree, half_extents: np.ndarray) -> None:
+        import fcl
+
+        self._fcl = fcl
+        self._octree = fcl.CollisionObject(tree, fcl.Transform())
+        self._box = fcl.CollisionObject(fcl.Box(*(2.0 * np.asarray(half_extents, float))),
+                                        fcl.Transform())
+        self._request = fcl.CollisionRequest()
+
+    def collides(self, center: np.ndarray, yaw_rad: float = 0.0) -> bool:
+        c, s_ = math.cos(yaw_rad), math.sin(yaw_rad)
+        rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        self._box.setTransform(self._fcl.Transform(rot, np.asarray(center, float)))
+        result = self._fcl.CollisionResult()
+        return self._fcl.collide(self._box, self._octree, self._request, result) > 0
