@@ -1,0 +1,86 @@
+"""One depth frame to one map update: pose at the frame's time, filters, OctoMap insert.
+
+No threads, sockets or clocks here: the worker process feeds frames and poses in, and the
+same code replays a recording to the same map every time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avoidd.geometry import Pose
+from avoidd.mapping.local_map import LocalMap
+from avoidd.mapping.settings import MapSettings
+from avoidd.perception.pose_ring import PoseSample
+from avoidd.sensing.filters import FilterSettings, process
+from avoidd.sensing.frame import DepthFrame
+from avoidd.sensing.pose_history import PoseHistory
+
+
+@dataclass
+class PerceptionStats:
+    frames: int = 0
+    inserted: int = 0
+    dropped_no_pose: int = 0
+    empty: int = 0
+    last_filter_ms: float = 0.0
+    last_insert_ms: float = 0.0
+    last_total_ms: float = 0.0
+    total_ms: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class FrameOutcome:
+    status: str  # inserted | no_pose | empty
+    points: int = 0
+    filter_ms: float = 0.0
+    insert_ms: float = 0.0
+
+    @property
+    def total_ms(self) -> float:
+        return self.filter_ms + self.insert_ms
+
+
+class PerceptionPipeline:
+    def __init__(self, filters: FilterSettings, map_settings: MapSettings, mount: Pose,
+                 pose_tolerance_s: float = 0.05, keep_timings: bool = False) -> None:
+        self.filters = filters.validate()
+        self.mount = mount  # camera -> body
+        self.pose_tolerance_s = pose_tolerance_s
+        self.poses = PoseHistory()
+        self.map = LocalMap(map_settings)
+        self.stats = PerceptionStats()
+        self._keep_timings = keep_timings
+
+    def add_pose(self, sample: PoseSample) -> None:
+        self.poses.add(sample.t_s, Pose.from_euler(sample.position_ned, sample.roll_rad,
+                                                   sample.pitch_rad, sample.yaw_rad))
+
+    def process(self, frame: DepthFrame) -> FrameOutcome:
+        """Place `frame` with the pose interpolated at its timestamp and insert it."""
+        self.stats.frames += 1
+        body_to_world = self.poses.at(frame.t_s, self.pose_tolerance_s)
+        if body_to_world is None:
+            self.stats.dropped_no_pose += 1
+            return FrameOutcome("no_pose")
+        camera_to_world = body_to_world.compose(self.mount)
+        result = process(frame, camera_to_world, body_to_world, self.filters)
+        started = time.perf_counter()
+        self.map.recenter(np.asarray(body_to_world.translation))
+        if result.empty:
+            self.stats.empty += 1
+            outcome = FrameOutcome("empty", 0, result.ms, 0.0)
+        else:
+            self.map.insert(result.points_world, result.origin_world, frame.t_s)
+            self.stats.inserted += 1
+            outcome = FrameOutcome("inserted", len(result.points_world), result.ms,
+                                   (time.perf_counter() - started) * 1000.0)
+        self.stats.last_filter_ms = outcome.filter_ms
+        self.stats.last_insert_ms = outcome.insert_ms
+        self.stats.last_total_ms = outcome.total_ms
+        if self._keep_timings:
+            self.stats.total_ms.append(outcome.total_ms)
+        return outcome

@@ -1,0 +1,187 @@
+"""The simulated depth camera for another simulator's vehicle (e.g. ArduPilot SITL).
+
+The pose comes from what the autopilot reports, LOCAL_POSITION_NED and ATTITUDE, and frames
+are due at k / fps of the autopilot's own clock (time_boot_ms), so SITL's speed-up is
+followed without any clock mapping. A frame is rendered once both streams have reported past
+its time, with the pose interpolated between the samples around it, and is stamped with that
+time: the same wire format and clock as the built-in simulator's camera.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections import deque
+
+import numpy as np
+
+from avoidd.geometry import Pose
+from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
+from avoidd.mavlink.transport import make_link
+from avoidd.sim.camera_server import (
+    CameraServer,
+    FramePublisher,
+    ProcessRenderer,
+    PublisherStats,
+    ThreadRenderer,
+)
+from avoidd.sim.depth_camera import CameraModel
+from avoidd.sim.world import World
+
+HISTORY_S = 2.0  # pose samples kept for interpolation
+REBOOT_STEP_BACK_S = 1.0  # time_boot going back more than this: the autopilot restarted
+REQUEST_EVERY_S = 5.0  # wall seconds between heartbeats + stream-rate requests
+CAMERA_SYSTEM_ID = 1
+CAMERA_COMPONENT_ID = mavlink.MAV_COMP_ID_CAMERA
+
+
+class _Samples:
+    """Time-ordered samples of one stream on the autopilot's clock."""
+
+    def __init__(self) -> None:
+        self.times: deque[float] = deque()
+        self.values: deque[np.ndarray] = deque()
+
+    def add(self, t_s: float, value: np.ndarray) -> None:
+        if self.times and t_s <= self.times[-1]:
+            return  # a duplicate or a late packet: nothing new
+        self.times.append(t_s)
+        self.values.append(value)
+        while self.times[-1] - self.times[0] > HISTORY_S:
+            self.times.popleft()
+            self.values.popleft()
+
+    def clear(self) -> None:
+        self.times.clear()
+        self.values.clear()
+
+    def around(self, t_s: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """The samples before and after t_s and the fraction of the way between them."""
+        if len(self.times) == 1:
+            return self.values[0], self.values[0], 0.0
+        times = np.fromiter(self.times, dtype=float, count=len(self.times))
+        i = int(np.clip(np.searchsorted(times, t_s), 1, len(times) - 1))
+        t0, t1 = times[i - 1], times[i]
+        u = float(np.clip((t_s - t0) / (t1 - t0), 0.0, 1.0))
+        return self.values[i - 1], self.values[i], u
+
+
+class ReportedPoses:
+    """Sans-I/O: the autopilot's pose reports in, frame times and interpolated poses out."""
+
+    def __init__(self, fps: float) -> None:
+        self.fps = fps
+        self.source: tuple[int, int] | None = None  # (system, component) we follow
+        self._position = _Samples()
+        self._attitude = _Samples()
+        self._next_k: int | None = None
+        self.skipped = 0
+        self.reboots = 0
+
+    def observe(self, msg: MAVLinkMessage) -> None:
+        kind = msg.get_type()
+        if kind not in ("LOCAL_POSITION_NED", "ATTITUDE"):
+            return
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.source is None and source[1] == mavlink.MAV_COMP_ID_AUTOPILOT1:
+            self.source = source
+        if source != self.source:
+            return
+        t_s = msg.time_boot_ms / 1000.0
+        stream = self._position if kind == "LOCAL_POSITION_NED" else self._attitude
+        if stream.times and t_s < stream.times[-1] - REBOOT_STEP_BACK_S:
+            self._position.clear()
+            self._attitude.clear()
+            self._next_k = None
+            self.reboots += 1
+        if kind == "LOCAL_POSITION_NED":
+            stream.add(t_s, np.array([msg.x, msg.y, msg.z], dtype=float))
+        else:
+            stream.add(t_s, np.array([msg.roll, msg.pitch, msg.yaw], dtype=float))
+
+    def due_frame(self) -> tuple[float, Pose] | None:
+        """The newest frame time both streams now cover, with the body pose then; earlier
+        uncovered frame times are skipped (counted) rather than rendered late."""
+        if not self._position.times or not self._attitude.times:
+            return None
+        covered = min(self._position.times[-1], self._attitude.times[-1])
+        if self._next_k is None:
+            self._next_k = math.ceil(covered * self.fps - 1e-9)
+        if covered + 1e-9 < self._next_k / self.fps:
+            return None
+        due_k = math.floor(covered * self.fps + 1e-9)
+        self.skipped += due_k - self._next_k
+        self._next_k = due_k + 1
+        t_s = due_k / self.fps
+        return t_s, self.body_pose_at(t_s)
+
+    def body_pose_at(self, t_s: float) -> Pose:
+        """Body FRD -> world NED at t_s, linear in position and in each Euler angle."""
+        p0, p1, u = self._position.around(t_s)
+        a0, a1, w = self._attitude.around(t_s)
+        position = p0 + u * (p1 - p0)
+        turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi  # the short way round
+        roll, pitch, yaw = a0 + w * turn
+        return Pose.from_euler(tuple(position), roll, pitch, yaw)
+
+
+async def run_external_camera(link_url: str, world: World, model: CameraModel, mount: Pose,
+                              socket_path: str, stop: asyncio.Event | None = None, *,
+                              stream_rate_hz: float | None = 50.0,
+                              in_process: bool = False) -> PublisherStats:
+    """Serve frames of `world` from the pose the autopilot on `link_url` reports.
+
+    Every REQUEST_EVERY_S it sends a HEARTBEAT (so TCP and udpout peers know it) and, when
+    `stream_rate_hz` is set, asks for ATTITUDE and LOCAL_POSITION_NED at that rate with
+    MAV_CMD_SET_MESSAGE_INTERVAL (ArduPilot's default rates are too slow to follow a flight).
+    Rendering runs in a child process unless `in_process`, as for the built-in camera.
+    """
+    stop = stop or asyncio.Event()
+    link = make_link(link_url)
+    await link.open()
+    codec = Codec(CAMERA_SYSTEM_ID, CAMERA_COMPONENT_ID)
+    server = CameraServer(socket_path)
+    renderer = (ThreadRenderer if in_process else ProcessRenderer)(world, model)
+    poses = ReportedPoses(model.fps)
+    last_request, requested_for = -math.inf, None
+    try:
+        await server.start()
+        await renderer.start()
+        publisher = FramePublisher(server, renderer)
+        while not stop.is_set():
+            data = b""
+            with contextlib.suppress(asyncio.TimeoutError):
+                data = await asyncio.wait_for(link.recv(), 0.1)
+            for msg in codec.decode(data):
+                poses.observe(msg)
+            now = time.monotonic()
+            if now - last_request >= REQUEST_EVERY_S or poses.source != requested_for:
+                last_request, requested_for = now, poses.source
+                for out in _requests(codec, poses.source, stream_rate_hz):
+                    link.send(codec.encode(out))
+            due = poses.due_frame()
+            publisher.stats.skipped = poses.skipped
+            if due is not None and publisher.has_clients:
+                t_s, body = due
+                await publisher.publish(round(t_s * 1e6), body.compose(mount))
+        return publisher.stats
+    finally:
+        await server.close()
+        await renderer.close()
+        await link.close()
+
+
+def _requests(codec: Codec, source: tuple[int, int] | None,
+              rate_hz: float | None) -> list[MAVLinkMessage]:
+    mav = codec.mav
+    out = [mav.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                mavlink.MAV_STATE_ACTIVE)]
+    if source is not None and rate_hz:
+        interval_us = 1e6 / rate_hz
+        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+            out.append(mav.command_long_encode(source[0], source[1],
+                                               mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
+                                               interval_us, 0, 0, 0, 0, 0))
+    return out
