@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World, load_world
 from avoidd.sim.world_file import WorldError
 
+log = logging.getLogger(__name__)
 POLL_S = 0.002  # wall seconds between looks at the clock while waiting for the next frame
 DEFAULT_MOUNT = "0.10,0,0,0,0,0"  # 10 cm forward of the reference point, looking ahead, level
 
@@ -65,17 +67,25 @@ class CameraRun:
         self.server = server
         self.publisher = publisher
         self.task = task
+        task.add_done_callback(_report_failure)
 
     @property
     def stats(self) -> PublisherStats:
         return self.publisher.stats
 
     async def close(self) -> None:
+        """Stop; a failure of the frame task was logged when it happened, not raised here."""
         self.task.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
+        with contextlib.suppress(asyncio.CancelledError, Exception):
             await self.task
         await self.server.close()
         await self.publisher.renderer.close()
+
+
+def _report_failure(task: asyncio.Task) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        log.error("camera: stopped publishing frames: %r", task.exception(),
+                  exc_info=task.exception())
 
 
 async def start_camera(setup: CameraSetup, vehicle: SimVehicle, clock: Callable[[], float],

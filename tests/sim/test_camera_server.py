@@ -128,7 +128,8 @@ def test_rendering_does_not_stall_the_event_loop(tmp_path: Path) -> None:
         reader, writer = await asyncio.open_unix_connection(setup.socket_path)
         got = _Collector(reader)
         gaps, last = [], loop.time()
-        while loop.time() < last + 1.0 or len(got.frames) < 10:
+        end = last + 1.0
+        while loop.time() < end or len(got.frames) < 10:
             await asyncio.sleep(0.002)
             now = loop.time()
             gaps.append(now - last)
@@ -307,3 +308,46 @@ def test_external_camera_renders_the_reported_pose(tmp_path: Path) -> None:
     intervals = [m for m in sent_back if m.get_type() == "COMMAND_LONG"]
     assert {int(m.param1) for m in intervals} == {mavlink.MAVLINK_MSG_ID_ATTITUDE,
                                                   mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED}
+
+
+# --- `avoidd sim` options --------------------------------------------------------------------
+def _parse(*argv: str):
+    import argparse
+
+    from avoidd.sim.camera_task import add_camera_arguments, parse_camera_args
+
+    parser = argparse.ArgumentParser()
+    add_camera_arguments(parser)
+    return parse_camera_args(parser.parse_args(list(argv)))
+
+
+def test_camera_options(tmp_path: Path) -> None:
+    from avoidd.sim.camera_task import CameraArgError
+
+    world = str(Path(__file__).parents[2] / "worlds" / "single_obstacle.yaml")
+    assert _parse() is None
+    setup = _parse("--world", world, "--camera-socket", str(tmp_path / "c.sock"))
+    assert setup.model == CameraModel() and setup.world.name == "single_obstacle"
+    np.testing.assert_allclose(setup.mount.translation, [0.10, 0.0, 0.0])
+    quiet = _parse("--world", world, "--camera-socket", "c.sock", "--no-camera-noise",
+                   "--camera-resolution", "848x480", "--camera-mount", "0.2,0,-0.05,0,-10,0")
+    assert quiet.model == CameraModel.d435(848, 480).without_noise()
+    np.testing.assert_allclose(quiet.mount.rotation @ [0, 0, 1],  # optical axis, in body FRD
+                               [np.cos(np.radians(10)), 0, np.sin(np.radians(10))], atol=1e-12)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("home: {lat_deg: 45, lon_deg: 7, alt_m: 0}\nflor: true\n")
+    cases = {
+        ("--camera-socket", "c.sock"): "--camera-socket: needs --world",
+        ("--world", world): "--camera-socket: required with --world",
+        ("--world", str(bad), "--camera-socket", "c"): f"--world: {bad}:2: flor: unknown key",
+        ("--world", world, "--camera-socket", "c", "--camera-resolution", "640"):
+            "--camera-resolution: expected WxH",
+        ("--world", world, "--camera-socket", "c", "--camera-resolution", "1024x768"):
+            "--camera-resolution: 1024x768 is not a D435 depth mode",
+        ("--world", world, "--camera-socket", "c", "--camera-mount", "1,2,3"):
+            "--camera-mount: expected six numbers",
+    }
+    for argv, message in cases.items():
+        with pytest.raises(CameraArgError) as info:
+            _parse(*argv)
+        assert str(info.value).startswith(message), str(info.value)

@@ -1,0 +1,53 @@
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+from avoidd.config import default_config
+from avoidd.geometry import Pose, camera_mount
+from avoidd.perception.pipeline import PerceptionPipeline
+from avoidd.perception.pose_ring import PoseSample
+from avoidd.perception.settings import filter_settings, map_settings
+from avoidd.sensing.frame import DepthFrame, Intrinsics
+from avoidd.sim.depth_camera import CameraModel, render
+from avoidd.sim.world import World, load_world
+from avoidd.sim.world_file import parse_world_text
+
+FRAME_S = 1 / 30
+
+
+def world_from_yaml(text: str, tmp_path: Path | None = None) -> World:
+    path = (tmp_path or Path(".")) / "test_world.yaml"
+    return World(parse_world_text(textwrap.dedent(text), path))
+
+
+def shipped_world(name: str) -> World:
+    return load_world(Path(__file__).resolve().parents[2] / "worlds" / f"{name}.yaml")
+
+
+class Rig:
+    """A hovering or moving vehicle with the simulated D435 and the real pipeline."""
+
+    def __init__(self, world: World, mount: Pose | None = None, noise: bool = True,
+                 seed: int = 0) -> None:
+        self.world = world
+        self.model = CameraModel(noise=noise, seed=seed) if noise else \
+            CameraModel(noise=False, dropout_fraction=0.0, flying_pixel_band_px=0)
+        self.rng = self.model.rng()
+        self.mount = mount or camera_mount((0.10, 0.0, 0.0))
+        config = default_config()
+        self.pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
+                                           self.mount)
+        m = self.model
+        self.intrinsics = Intrinsics(m.width, m.height, m.fx, m.fy, m.cx, m.cy,
+                                     m.depth_scale_m)
+        self.seq = 0
+
+    def frame(self, t_s: float, position_ned, yaw_rad: float = 0.0):
+        """Pose stream at 30 Hz around t, one rendered frame at t, through the pipeline."""
+        for dt in (-FRAME_S, 0.0, FRAME_S):
+            self.pipeline.add_pose(PoseSample(t_s + dt, tuple(position_ned), 0.0, 0.0, yaw_rad))
+        body = Pose.from_euler(position_ned, 0.0, 0.0, yaw_rad)
+        depth = render(self.model, self.world, t_s, body.compose(self.mount), self.rng)
+        self.seq += 1
+        return self.pipeline.process(DepthFrame.checked(depth, self.intrinsics, t_s, self.seq))
