@@ -70,11 +70,12 @@ class PerceptionPipeline:
         result = process(frame, camera_to_world, body_to_world, self.filters)
         started = time.perf_counter()
         self.map.recenter(np.asarray(body_to_world.translation))
-        if result.empty:
+        rays = result.rays_world
+        if len(rays) == 0:
             self.stats.empty += 1
             outcome = FrameOutcome("empty", 0, result.ms, 0.0)
         else:
-            self.map.insert(result.points_world, result.origin_world, frame.t_s)
+            self.map.insert(rays, result.origin_world, frame.t_s)
             self.stats.inserted += 1
             outcome = FrameOutcome("inserted", len(result.points_world), result.ms,
                                    (time.perf_counter() - started) * 1000.0)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import cv2
@@ -59,6 +59,10 @@ class FilterSettings:
     airframe_box_m: tuple[float, float, float] = (0.35, 0.35, 0.2)  # half extents, body FRD
     ground_clearance_m: float = 0.15  # drop points with down >= -this ...
     ground_near_m: float = 1.0  # ... while the vehicle is within this height of the ground
+    # Readings beyond max_depth_m (range from the camera) and up to this depth are no
+    # obstacles, but they prove the space in front of them empty: they only carve free space.
+    # Without them, open space beyond the obstacle range would stay unknown forever.
+    free_space_depth_m: float = 10.0
 
     def validate(self) -> FilterSettings:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
@@ -75,7 +79,8 @@ class FilterSettings:
             if getattr(self, name) not in allowed:
                 raise FrameError(f"filter.{name} must be one of {allowed}, "
                                  f"got {getattr(self, name)!r}")
-        non_negative = ("flying_pixel_m", "ground_clearance_m", "ground_near_m")
+        non_negative = ("flying_pixel_m", "ground_clearance_m", "ground_near_m",
+                        "free_space_depth_m")
         for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -96,6 +101,14 @@ class FilterResult:
     raw_points: int  # pixels with a depth in the frame as it came
     kept_points: int  # points that survived every filter and went into a kept voxel
     ms: float  # wall time of `process`
+    free_world: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))  # carve only
+
+    @property
+    def rays_world(self) -> np.ndarray:
+        """Every ray end for the map: obstacle voxels, then free-space-only ends."""
+        if len(self.free_world) == 0:
+            return self.points_world
+        return np.vstack([self.points_world, self.free_world])
 
     @property
     def empty(self) -> bool:
@@ -110,7 +123,8 @@ def filter_depth(depth: np.ndarray, settings: FilterSettings,
     """
     scale = intrinsics.depth_scale_m
     lo = max(1, math.ceil(settings.min_depth_m / scale))
-    hi = min(_U16_MAX, math.floor(settings.max_depth_m / scale))
+    far = max(settings.max_depth_m, settings.free_space_depth_m)
+    hi = min(_U16_MAX, math.floor(far / scale))
     d = cv2.bitwise_and(depth, depth, mask=cv2.inRange(depth, lo, hi))
     if settings.median_ksize:
         d = cv2.medianBlur(d, settings.median_ksize)
@@ -273,7 +287,13 @@ def process(frame: DepthFrame, camera_to_world: Pose, body_to_world: Pose,
         near = np.flatnonzero(points_cam[:, 2] <= reach)
         if near.size:
             keep[near] &= _outside_box(points[near], body_to_world, settings.airframe_box_m)
+    beyond = np.einsum("ij,ij->i", points_cam, points_cam) > settings.max_depth_m ** 2
+    free = np.empty((0, 3))
+    if beyond.any():
+        far_keep = keep & beyond
+        keep &= ~beyond
+        free = _voxel_hash(points[far_keep], settings.voxel_m, settings.min_points_per_voxel)[0]
     kept = points[keep] if not keep.all() else points
     centres, kept_points = _voxel_hash(kept, settings.voxel_m, settings.min_points_per_voxel)
     return FilterResult(centres, origin, int(raw_points), kept_points,
-                        (time.perf_counter() - started) * 1000.0)
+                        (time.perf_counter() - started) * 1000.0, free)

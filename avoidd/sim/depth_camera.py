@@ -83,8 +83,12 @@ class CameraModel:
         if not 0.0 <= self.dropout_fraction < 1.0:
             raise CameraModelError("dropout_fraction", f"must be in [0, 1), got "
                                                        f"{self.dropout_fraction!r}")
-        if self.subpixel < 0 or self.flying_pixel_band_px < 0 or self.flying_pixel_jump_m <= 0:
-            raise CameraModelError("subpixel", "noise parameters must not be negative")
+        for name in ("subpixel", "flying_pixel_band_px"):
+            if getattr(self, name) < 0:
+                raise CameraModelError(name, f"must be >= 0, got {getattr(self, name)!r}")
+        if self.flying_pixel_jump_m <= 0:
+            raise CameraModelError("flying_pixel_jump_m",
+                                   f"must be > 0, got {self.flying_pixel_jump_m!r}")
 
     @classmethod
     def d435(cls, width: int = 640, height: int = 480, **overrides: object) -> CameraModel:

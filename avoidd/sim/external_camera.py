@@ -19,7 +19,7 @@ import numpy as np
 
 from avoidd.geometry import Pose
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
-from avoidd.mavlink.transport import make_link
+from avoidd.mavlink.transport import Link, make_link
 from avoidd.sim.camera_server import (
     CameraServer,
     FramePublisher,
@@ -145,17 +145,19 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
     server = CameraServer(socket_path)
     renderer = (ThreadRenderer if in_process else ProcessRenderer)(world, model)
     poses = ReportedPoses(model.fps)
+    news = asyncio.Event()
+    receiver = asyncio.create_task(_receive(link, codec, poses, news), name="camera link")
     last_request, requested_for = -math.inf, None
     try:
         await server.start()
         await renderer.start()
         publisher = FramePublisher(server, renderer)
         while not stop.is_set():
-            data = b""
             with contextlib.suppress(asyncio.TimeoutError):
-                data = await asyncio.wait_for(link.recv(), 0.1)
-            for msg in codec.decode(data):
-                poses.observe(msg)
+                await asyncio.wait_for(news.wait(), 0.1)
+            news.clear()
+            if receiver.done():
+                receiver.result()  # the link failed: raise why
             now = time.monotonic()
             if now - last_request >= REQUEST_EVERY_S or poses.source != requested_for:
                 last_request, requested_for = now, poses.source
@@ -168,9 +170,21 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
                 await publisher.publish(round(t_s * 1e6), body.compose(mount))
         return publisher.stats
     finally:
+        receiver.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await receiver
         await server.close()
         await renderer.close()
         await link.close()
+
+
+async def _receive(link: Link, codec: Codec, poses: ReportedPoses, news: asyncio.Event) -> None:
+    """Keep up with the link while a frame renders, so reports never queue up behind it."""
+    while True:
+        data = await link.recv()
+        for msg in codec.decode(data):
+            poses.observe(msg)
+        news.set()
 
 
 def _requests(codec: Codec, source: tuple[int, int] | None,

@@ -5,9 +5,9 @@ map's spurious points are measured against it, and flown tracks are checked for 
 with it. Times `t_s` are simulator seconds since boot (the clock of MAVLink's time_boot_ms);
 positions are local NED metres.
 
-Cylinders and spheres are tessellated for ray casting and distances (a 32-gon: the mesh lies
-within 0.5 % of the radius inside the true surface), and the mesh *is* the truth the camera
-sees. `box_clearance` instead uses exact convex primitives (python-fcl).
+Cylinders and spheres are tessellated for ray casting and distances (32 segments round: the
+facets lie within about 1 % of the radius inside the true surface); that mesh *is* the truth
+the camera sees. `box_clearance` instead uses exact convex primitives (python-fcl).
 """
 
 from __future__ import annotations
@@ -89,9 +89,12 @@ class World:
             planes.append(_plane(0.0))
         if spec.ceiling_m is not None:
             planes.append(_plane(-spec.ceiling_m))
-        self._static_mesh = _merge([(s.vertices, s.triangles) for s in self._static] + planes)
-        moving_mesh = _merge([(s.vertices, s.triangles) for s in self._moving])
-        self._moving_triangles = moving_mesh[1] if moving_mesh else None
+        static = _merge([(s.vertices, s.triangles) for s in self._static] + planes)
+        self._has_static = static is not None
+        self._static_tensors = (
+            (_tensor(static[0], np.float32), _tensor(static[1], np.uint32)) if static else None)
+        moving = _merge([(s.vertices, s.triangles) for s in self._moving])
+        self._moving_triangles = _tensor(moving[1], np.uint32) if moving else None
         self._static_scene: o3d.t.geometry.RaycastingScene | None = None
         self._last_scene: tuple[float, o3d.t.geometry.RaycastingScene] | None = None
 
@@ -125,12 +128,10 @@ class World:
 
     def _build_scene(self, moving_vertices: np.ndarray | None) -> o3d.t.geometry.RaycastingScene:
         scene = o3d.t.geometry.RaycastingScene()
-        if self._static_mesh is not None:
-            scene.add_triangles(_tensor(self._static_mesh[0], np.float32),
-                                _tensor(self._static_mesh[1], np.uint32))
+        if self._static_tensors is not None:
+            scene.add_triangles(*self._static_tensors)
         if moving_vertices is not None and self._moving_triangles is not None:
-            scene.add_triangles(_tensor(moving_vertices, np.float32),
-                                _tensor(self._moving_triangles, np.uint32))
+            scene.add_triangles(_tensor(moving_vertices, np.float32), self._moving_triangles)
         # The BVH is built lazily by the first query; do it here, on the caller's thread, so
         # a scene handed to another thread is only ever read.
         scene.cast_rays(o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], dtype=np.float32)))
@@ -141,7 +142,7 @@ class World:
         """Unsigned distance (m) from each (N, 3) NED point to the nearest true surface at t_s,
         floor and ceiling included; inf when the world has no surfaces at all."""
         points = np.asarray(points_ned, dtype=np.float32).reshape(-1, 3)
-        if self._static_mesh is None and not self._moving:
+        if not self._has_static and not self._moving:
             return np.full(len(points), np.inf)
         distance = self.scene_at(t_s).compute_distance(o3d.core.Tensor(points))
         return distance.numpy().astype(float)

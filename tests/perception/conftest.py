@@ -29,10 +29,11 @@ class Rig:
     """A hovering or moving vehicle with the simulated D435 and the real pipeline."""
 
     def __init__(self, world: World, mount: Pose | None = None, noise: bool = True,
-                 seed: int = 0) -> None:
+                 seed: int = 0, max_depth_m: float = 10.0) -> None:
         self.world = world
-        self.model = CameraModel(noise=noise, seed=seed) if noise else \
-            CameraModel(noise=False, dropout_fraction=0.0, flying_pixel_band_px=0)
+        self.model = CameraModel(noise=noise, seed=seed, max_depth_m=max_depth_m) if noise \
+            else CameraModel(noise=False, dropout_fraction=0.0, flying_pixel_band_px=0,
+                             max_depth_m=max_depth_m)
         self.rng = self.model.rng()
         self.mount = mount or camera_mount((0.10, 0.0, 0.0))
         config = default_config()

@@ -118,3 +118,14 @@ def test_a_frame_with_no_pose_is_dropped_and_counted(tmp_path):
     stale = DepthFrame.checked(np.zeros((480, 640), np.uint16), rig.intrinsics, 60.0, 99)
     assert rig.pipeline.process(stale).status == "no_pose"
     assert rig.pipeline.stats.dropped_no_pose == 1
+
+
+def test_open_space_beyond_the_obstacle_range_is_seen_free_not_occupied(tmp_path):
+    far_wall = WALL.replace("[3.1, 0.0, -1.5]", "[8.1, 0.0, -1.5]")
+    rig = Rig(world_from_yaml(far_wall, tmp_path))
+    _hover(rig)
+    m = rig.pipeline.map
+    assert len(m.occupied_centres()) == 0  # 8 m is beyond the 5 m obstacle range
+    for north in np.arange(0.6, 4.6, 0.4):
+        assert m.state_at(np.array([north, 0.0, -1.5])) == Occupancy.FREE, north
+    assert m.state_at(np.array([5.6, 0.0, -1.5])) == Occupancy.UNKNOWN  # past map range

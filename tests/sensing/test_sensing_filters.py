@@ -155,10 +155,12 @@ def test_all_zero_or_all_max_frames_give_an_empty_result(value):
 def test_filter_depth_steps():
     depth = np.full((480, 640), 2000, np.uint16)
     depth[:, :10] = 100  # nearer than min_depth
-    depth[:, -10:] = 6000  # beyond max_depth
+    depth[:, -20:-10] = 6000  # beyond max_depth: kept, to carve free space
+    depth[:, -10:] = 12000  # beyond free_space_depth_m: no use at all
     depth[100:110, 300:310] = 3500  # a far patch: its border pixels are edge pixels
     out, intr = filter_depth(depth, FilterSettings(median_ksize=0, decimation=1), D435_640)
     assert not out[:, :10].any() and not out[:, -10:].any()
+    assert out[:, -18:-12].all()
     assert out[105, 200] == 2000
     assert out[100, 305] == 0 and out[99, 305] == 0  # both sides of the depth edge
     assert out[105, 305] == 3500  # the patch's inside survives
@@ -194,3 +196,14 @@ def test_open3d_baseline_leaves_more_spurious_points():
     print(report)
     assert report["ours_spurious"] <= 0.005
     assert report["open3d_spurious"] > report["ours_spurious"]
+
+
+def test_readings_beyond_the_obstacle_range_only_carve_free_space():
+    depth = np.full((480, 640), 8000, np.uint16)  # open space: a wall 8 m away
+    depth[:, :320] = 2000
+    body = Pose.from_euler((0.0, 0.0, -1.5), 0.0, 0.0, 0.0)
+    result = process(DepthFrame.checked(depth, D435_640, 0.0, 0),
+                     body.compose(camera_mount((0.0, 0.0, 0.0))), body, SETTINGS)
+    assert len(result.points_world) and np.all(result.points_world[:, 0] < 2.2)
+    assert len(result.free_world) and np.all(result.free_world[:, 0] > 5.0)
+    assert len(result.rays_world) == len(result.points_world) + len(result.free_world)

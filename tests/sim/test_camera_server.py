@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import math
 import socket
@@ -15,7 +16,14 @@ from avoidd.geometry import camera_mount, rotation_from_euler
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.sensing.wire import HEADER, FrameHeader, pack_frame, unpack_depth, unpack_header
 from avoidd.sim.camera_server import CameraServer
-from avoidd.sim.camera_task import CameraSetup, start_camera, true_body_pose
+from avoidd.sim.camera_task import (
+    CameraArgError,
+    CameraSetup,
+    add_camera_arguments,
+    parse_camera_args,
+    start_camera,
+    true_body_pose,
+)
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.external_camera import ReportedPoses, run_external_camera
 from avoidd.sim.options import SimOptions
@@ -311,19 +319,13 @@ def test_external_camera_renders_the_reported_pose(tmp_path: Path) -> None:
 
 
 # --- `avoidd sim` options --------------------------------------------------------------------
-def _parse(*argv: str):
-    import argparse
-
-    from avoidd.sim.camera_task import add_camera_arguments, parse_camera_args
-
+def _parse(*argv: str) -> CameraSetup | None:
     parser = argparse.ArgumentParser()
     add_camera_arguments(parser)
     return parse_camera_args(parser.parse_args(list(argv)))
 
 
 def test_camera_options(tmp_path: Path) -> None:
-    from avoidd.sim.camera_task import CameraArgError
-
     world = str(Path(__file__).parents[2] / "worlds" / "single_obstacle.yaml")
     assert _parse() is None
     setup = _parse("--world", world, "--camera-socket", str(tmp_path / "c.sock"))
