@@ -63,6 +63,9 @@ class FilterSettings:
     # obstacles, but they prove the space in front of them empty: they only carve free space.
     # Without them, open space beyond the obstacle range would stay unknown forever.
     free_space_depth_m: float = 10.0
+    # Free-space-only rays are thinned to one per cell of this many voxels: a ray carves a
+    # whole line of voxels, so neighbouring ones add little but cost as much as a hit.
+    free_space_thinning: int = 3
 
     def validate(self) -> FilterSettings:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
@@ -85,6 +88,9 @@ class FilterSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise FrameError(f"filter.{name} must be finite and >= 0, got {value!r}")
+        if not (isinstance(self.free_space_thinning, int) and self.free_space_thinning >= 1):
+            raise FrameError(f"filter.free_space_thinning must be an integer >= 1, "
+                             f"got {self.free_space_thinning!r}")
         if not (isinstance(self.min_points_per_voxel, int) and self.min_points_per_voxel >= 1):
             raise FrameError(f"filter.min_points_per_voxel must be an integer >= 1, "
                              f"got {self.min_points_per_voxel!r}")
@@ -292,7 +298,8 @@ def process(frame: DepthFrame, camera_to_world: Pose, body_to_world: Pose,
     if beyond.any():
         far_keep = keep & beyond
         keep &= ~beyond
-        free = _voxel_hash(points[far_keep], settings.voxel_m, settings.min_points_per_voxel)[0]
+        free = _voxel_hash(points[far_keep], settings.voxel_m * settings.free_space_thinning,
+                           settings.min_points_per_voxel)[0]
     kept = points[keep] if not keep.all() else points
     centres, kept_points = _voxel_hash(kept, settings.voxel_m, settings.min_points_per_voxel)
     return FilterResult(centres, origin, int(raw_points), kept_points,

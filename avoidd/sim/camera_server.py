@@ -3,6 +3,9 @@
 Each client gets whole frames in avoidd.sensing.wire's format. A client that reads too
 slowly loses frames (counted per client) instead of making the simulator queue them without
 bound or wait for it: the daemon wants the newest frame, never a backlog of old ones.
+
+Rendering is done by a ThreadRenderer (in this process) or a ProcessRenderer (a child
+process: open3d holds the GIL while casting rays, which would stall the simulator's loop).
 """
 
 from __future__ import annotations
@@ -177,7 +180,7 @@ _worker: dict = {}
 
 
 def _worker_start(spec: WorldSpec, model: CameraModel) -> None:
-    os.nice(5)
+    os.nice(5)  # when CPU is short, the vehicle's loop (and the daemon) win; frames skip
     _worker.update(world=World(spec), model=model, rng=model.rng())
 
 
@@ -191,7 +194,7 @@ class ProcessRenderer:
 
     The child rebuilds the world from its spec (spawned, not forked: forking a process that
     runs open3d's thread pools can deadlock). One worker renders the frames in order, so the
-    noise sequence is as reproducible as in-process rendering.
+    noise is reproducible from the model's seed.
     """
 
     def __init__(self, world: World, model: CameraModel) -> None:

@@ -104,6 +104,7 @@ async def start_camera(setup: CameraSetup, vehicle: SimVehicle, clock: Callable[
         await renderer.start()
     except BaseException:
         await server.close()
+        await renderer.close()
         raise
     publisher = FramePublisher(server, renderer)
     task = asyncio.create_task(_frames(vehicle, publisher, setup.mount, clock, stop),

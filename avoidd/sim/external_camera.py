@@ -28,6 +28,7 @@ from avoidd.sim.camera_server import (
     ThreadRenderer,
 )
 from avoidd.sim.depth_camera import CameraModel
+from avoidd.sim.shaping import wrap_pi
 from avoidd.sim.world import World
 
 HISTORY_S = 2.0  # pose samples kept for interpolation
@@ -122,8 +123,7 @@ class ReportedPoses:
         p0, p1, u = self._position.around(t_s)
         a0, a1, w = self._attitude.around(t_s)
         position = p0 + u * (p1 - p0)
-        turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi  # the short way round
-        roll, pitch, yaw = a0 + w * turn
+        roll, pitch, yaw = (a + w * wrap_pi(b - a) for a, b in zip(a0, a1))  # the short way
         return Pose.from_euler(tuple(position), roll, pitch, yaw)
 
 

@@ -21,6 +21,7 @@ from avoidd.sim.camera_task import (
     CameraSetup,
     add_camera_arguments,
     parse_camera_args,
+    run_camera,
     start_camera,
     true_body_pose,
 )
@@ -93,6 +94,32 @@ def test_frames_at_fps_of_the_simulated_clock(tmp_path: Path) -> None:
         assert (h.width, h.height, h.cx) == (64, 48, 32.0)
         assert (h.fx, h.depth_scale_m) == (pytest.approx(38.2), pytest.approx(0.001))
         assert depth[24, 32] == 2900  # the wall 3 m ahead, the camera 0.1 m forward
+    assert not (tmp_path / "cam.sock").exists()
+
+
+def test_run_camera_returns_its_stats_on_stop(tmp_path: Path) -> None:
+    async def scenario():
+        fake = {"t": 0.0}
+        stop = asyncio.Event()
+        path = str(tmp_path / "cam.sock")
+        task = asyncio.create_task(run_camera(
+            SimVehicle(SimOptions(), now=0.0), _wall_world(tmp_path), SMALL,
+            camera_mount((0.1, 0, 0)), path, lambda: fake["t"], stop, in_process=True))
+        await _until(lambda: Path(path).exists())
+        reader, writer = await asyncio.open_unix_connection(path)
+        got = _Collector(reader)
+        for k in range(1, 6):
+            await asyncio.sleep(0.02)
+            fake["t"] = k * PERIOD
+            await _until(lambda k=k: len(got.frames) >= min(k, 4))
+        stop.set()
+        stats = await asyncio.wait_for(task, 5.0)
+        got.task.cancel()
+        writer.close()
+        return stats
+
+    stats = asyncio.run(scenario())
+    assert stats.frames >= 4 and stats.mean_render_ms > 0.0
     assert not (tmp_path / "cam.sock").exists()
 
 
