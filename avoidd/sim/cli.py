@@ -15,6 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avoidd.geo import GeoPoint
+from avoidd.sim.camera_task import (
+    CameraArgError,
+    CameraSetup,
+    add_camera_arguments,
+    parse_camera_args,
+)
 from avoidd.sim.options import SimOptions, SimOptionsError
 from avoidd.sim.server import serve
 
@@ -37,6 +43,7 @@ class SimConfig:
     udp_out: list[tuple[str, int]]
     time_scale: float
     track: Path | None
+    camera: CameraSetup | None = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -64,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed of the GPS noise and gust random streams")
     parser.add_argument("--track", default=None, metavar="FILE",
                         help="append the true track as JSON lines to FILE")
+    add_camera_arguments(parser)
 
 
 def parse_config(args: argparse.Namespace) -> SimConfig:
@@ -93,7 +101,11 @@ def parse_config(args: argparse.Namespace) -> SimConfig:
     except SimOptionsError as err:
         option = OPTION_OF_FIELD.get(err.field, err.field)
         raise ArgError(f"{option}: {str(err).split(': ', 1)[1]}") from err
-    return SimConfig(options, tcp_port or None, udp_out, time_scale, track)
+    try:
+        camera = parse_camera_args(args)
+    except CameraArgError as err:
+        raise ArgError(str(err)) from err
+    return SimConfig(options, tcp_port or None, udp_out, time_scale, track, camera)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -118,7 +130,8 @@ async def _run(config: SimConfig) -> None:
     ready = asyncio.Event()
     task = asyncio.create_task(serve(
         config.options, tcp_port=config.tcp_port, udp_out=config.udp_out,
-        time_scale=config.time_scale, track_path=config.track, ready=ready, stop=stop))
+        time_scale=config.time_scale, track_path=config.track, ready=ready, stop=stop,
+        camera=config.camera))
     ready_wait = asyncio.create_task(ready.wait())
     await asyncio.wait({task, ready_wait}, return_when=asyncio.FIRST_COMPLETED)
     if ready.is_set():

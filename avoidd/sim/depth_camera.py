@@ -55,7 +55,7 @@ class CameraModel:
     cx: float = 320.0
     cy: float = 240.0
     min_depth_m: float = 0.175
-    max_depth_m: float = 5.0  # beyond: 0, "no data" (a depth filter's far clip)
+    max_depth_m: float = 10.0  # beyond: 0, "no data"; the D435 reports out to about 10 m
     depth_scale_m: float = 0.001  # metres per unit of the uint16 image: millimetres
     fps: float = 30.0
     noise: bool = True  # Gaussian depth noise, RMS = z^2 * subpixel / (fx * baseline)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
+from avoidd.sim.camera_task import CameraSetup, start_camera
 from avoidd.sim.options import SimOptions
 from avoidd.sim.track import append_sample
 from avoidd.sim.vehicle import SimVehicle
@@ -50,8 +51,10 @@ def _resolve_ipv4(host: str, port: int) -> tuple[str, int]:
 async def serve(options: SimOptions, *, tcp_port: int | None = 5760,
                 tcp_host: str = "127.0.0.1", udp_out: Sequence[tuple[str, int]] = (),
                 time_scale: float = 1.0, track_path: Path | None = None,
-                ready: asyncio.Event | None = None, stop: asyncio.Event | None = None) -> None:
-    """Run the simulated vehicle until `stop` is set (forever if None, until cancelled)."""
+                ready: asyncio.Event | None = None, stop: asyncio.Event | None = None,
+                camera: CameraSetup | None = None) -> None:
+    """Run the simulated vehicle until `stop` is set (forever if None, until cancelled);
+    with `camera`, its depth camera publishes frames rendered at the true pose."""
     if time_scale <= 0:
         raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
     loop = asyncio.get_running_loop()
@@ -66,6 +69,7 @@ async def serve(options: SimOptions, *, tcp_port: int | None = 5760,
     server: asyncio.base_events.Server | None = None
     transport: asyncio.DatagramTransport | None = None
     track_file: TextIO | None = None
+    camera_run = None
 
     async def on_client(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         channel = vehicle.open_channel()
@@ -80,7 +84,10 @@ async def serve(options: SimOptions, *, tcp_port: int | None = 5760,
             vehicle.close_channel(channel)
             writer.close()
 
+    stop = stop or asyncio.Event()
     try:
+        if camera is not None:
+            camera_run = await start_camera(camera, vehicle, clock, stop)
         if tcp_port is not None:
             server = await asyncio.start_server(on_client, tcp_host, tcp_port)
         if udp_out:
@@ -92,7 +99,6 @@ async def serve(options: SimOptions, *, tcp_port: int | None = 5760,
             track_file = track_path.open("a")
         if ready is not None:
             ready.set()
-        stop = stop or asyncio.Event()
         while not stop.is_set():
             vehicle.update(clock())
             _flush(vehicle, writers, transport, udp_channels)
@@ -103,6 +109,8 @@ async def serve(options: SimOptions, *, tcp_port: int | None = 5760,
             with contextlib.suppress(asyncio.TimeoutError):
                 await asyncio.wait_for(stop.wait(), timeout=1.0 / TICK_HZ)
     finally:
+        if camera_run is not None:
+            await camera_run.close()
         if server is not None:
             server.close()
         for writer in list(writers.values()):

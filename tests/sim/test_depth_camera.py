@@ -81,12 +81,13 @@ def test_pitched_down_camera_sees_the_floor(tmp_path: Path) -> None:
 
 def test_min_and_max_depth_give_no_data(tmp_path: Path) -> None:
     assert (render_clean(MODEL, _wall_north(tmp_path, 0.15), 0.0, _camera()) == 0).all()
-    assert (render_clean(MODEL, _wall_north(tmp_path, 5.5), 0.0, _camera()) == 0).all()
+    assert (render_clean(MODEL, _wall_north(tmp_path, 10.5), 0.0, _camera()) == 0).all()
     near = render_clean(MODEL, _wall_north(tmp_path, 0.2), 0.0, _camera())
     assert abs(int(near[240, 320]) - 200) <= 1
-    far = CameraModel(max_depth_m=8.0).without_noise()
-    assert abs(int(render_clean(far, _wall_north(tmp_path, 5.5), 0.0, _camera())[240, 320])
+    assert abs(int(render_clean(MODEL, _wall_north(tmp_path, 5.5), 0.0, _camera())[240, 320])
                - 5500) <= 1
+    short = CameraModel(max_depth_m=5.0).without_noise()
+    assert (render_clean(short, _wall_north(tmp_path, 5.5), 0.0, _camera()) == 0).all()
 
 
 def test_dropout_fraction(tmp_path: Path) -> None:
