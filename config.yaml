@@ -94,8 +94,9 @@ camera:
   mount_x_m: 0.10
   # right of it,
   mount_y_m: 0.0
-  # and below it.
-  mount_z_m: 0.0
+  # and below it (negative: above; a camera exactly at the body origin of a landed vehicle
+  # would sit on the ground).
+  mount_z_m: -0.10
   # Camera orientation from looking straight forward, in degrees: roll about the optical
   # axis (-180..180),
   mount_roll_deg: 0.0

@@ -18,11 +18,13 @@ from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import Config
 from avoidd.mavlink.transport import Link, make_link
+from avoidd.perception.worker import PerceptionProcess
 from avoidd.systemd_notify import Notifier
 
 log = logging.getLogger(__name__)
 
-_LOOP_STALE_S = 1.0  # the setpoint loop is unhealthy if it has not run for this long
+_LOOP_STALE_S = 1.0
+_PERCEPTION_LOG_S = 10.0  # the setpoint loop is unhealthy if it has not run for this long
 
 
 class _Shutdown(Exception):
@@ -36,12 +38,18 @@ class Daemon:
         self.link = link or make_link(config.link.url)
         self.notifier = notifier or Notifier.from_env()
         self.clock = clock or Clock()
-        self.companion = Companion(config, self.clock.now())
+        self.perception = (None if config.camera.source == "none"
+                           else PerceptionProcess(config, self.clock,
+                                                  config.logging.level.upper()))
+        self.companion = Companion(config, self.clock.now(),
+                                   self.perception.ring if self.perception else None)
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
 
     async def run(self) -> None:
         await self.link.open()
+        if self.perception is not None:
+            self.perception.start()
         log.info("avoidd running on %s", self.link.url)
         self.notifier.status(f"waiting for the autopilot on {self.link.url}")
         try:
@@ -49,6 +57,8 @@ class Daemon:
                 tg.create_task(self._receive_loop(), name="mavlink rx")
                 tg.create_task(self._tick_loop(), name="setpoint loop")
                 tg.create_task(self._watchdog_loop(), name="watchdog")
+                if self.perception is not None:
+                    tg.create_task(self._perception_loop(), name="perception reports")
                 tg.create_task(self._wait_for_stop(), name="shutdown")
         except BaseExceptionGroup as group:
             _, rest = group.split(_Shutdown)
@@ -59,6 +69,8 @@ class Daemon:
             self.notifier.stopping("holding position, link closing")
             await asyncio.sleep(0.05)  # wall time: let the final setpoint leave the socket
             await self.link.close()
+            if self.perception is not None:
+                self.perception.stop()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -85,6 +97,23 @@ class Daemon:
                 self._ready_sent = True
                 self.notifier.ready(f"autopilot connected on {self.link.url}")
             await self.clock.sleep(self.companion.next_deadline() - self.clock.now())
+
+    async def _perception_loop(self) -> None:
+        """Take the perception worker's newest report; log how it is doing now and then."""
+        assert self.perception is not None
+        period = 1.0 / self.config.map.snapshot_rate_hz
+        next_log = self.clock.now()
+        while True:
+            report = self.perception.poll()
+            now = self.clock.now()
+            if report is not None and now >= next_log:
+                next_log = now + _PERCEPTION_LOG_S
+                st = report.stats
+                log.info("perception: %d frames, %d mapped, %d without pose, %d empty, "
+                         "last %.1f ms, map %d leaves", st["frames"], st["inserted"],
+                         st["dropped_no_pose"], st["empty"], st["last_total_ms"],
+                         report.snapshot.num_leaves)
+            await self.clock.sleep(period)
 
     async def _watchdog_loop(self) -> None:
         interval = self.notifier.watchdog_interval_s

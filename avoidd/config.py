@@ -229,7 +229,8 @@ class CameraConfig(_Section):
     mount_x_m: float = _setting(0.10, "camera position forward of the body origin", min=-2,
                                 max=2)
     mount_y_m: float = _setting(0.0, "camera position right of the body origin", min=-2, max=2)
-    mount_z_m: float = _setting(0.0, "camera position below the body origin", min=-2, max=2)
+    mount_z_m: float = _setting(-0.10, "camera position below the body origin (negative: "
+                                "above)", min=-2, max=2)
     mount_roll_deg: float = _setting(0.0, "camera roll about its optical axis", min=-180,
                                      max=180)
     mount_pitch_deg: float = _setting(0.0, "camera tilt, up positive", min=-90, max=90)

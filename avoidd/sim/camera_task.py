@@ -35,7 +35,7 @@ from avoidd.sim.world_file import WorldError
 
 log = logging.getLogger(__name__)
 POLL_S = 0.002  # wall seconds between looks at the clock while waiting for the next frame
-DEFAULT_MOUNT = "0.10,0,0,0,0,0"  # 10 cm forward of the reference point, looking ahead, level
+DEFAULT_MOUNT = "0.10,0,-0.10,0,0,0"  # 10 cm ahead of and above the reference point, level
 
 
 def true_body_pose(vehicle: SimVehicle) -> tuple[float, Pose]:

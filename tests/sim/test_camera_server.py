@@ -357,7 +357,7 @@ def test_camera_options(tmp_path: Path) -> None:
     assert _parse() is None
     setup = _parse("--world", world, "--camera-socket", str(tmp_path / "c.sock"))
     assert setup.model == CameraModel() and setup.world.name == "single_obstacle"
-    np.testing.assert_allclose(setup.mount.translation, [0.10, 0.0, 0.0])
+    np.testing.assert_allclose(setup.mount.translation, [0.10, 0.0, -0.10])
     quiet = _parse("--world", world, "--camera-socket", "c.sock", "--no-camera-noise",
                    "--camera-resolution", "848x480", "--camera-mount", "0.2,0,-0.05,0,-10,0")
     assert quiet.model == CameraModel.d435(848, 480).without_noise()
