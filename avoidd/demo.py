@@ -14,25 +14,42 @@ import dataclasses
 import math
 import socket
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from avoidd.app import Daemon
 from avoidd.clock import Clock
 from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import default_config
+from avoidd.mapping.snapshot import snapshot_occupied_centres
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.mission.items import MissionItem
 from avoidd.mission.wpl import WplError, read_wpl
+from avoidd.perception.settings import mount
+from avoidd.perception.worker import PerceptionReport
+from avoidd.sim.camera_task import CameraSetup
+from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.options import SimOptions
-from avoidd.sim.report import format_summary, summarize, write_flight_png
+from avoidd.sim.report import MapView, format_summary, summarize, write_flight_png
 from avoidd.sim.route import mission_route
 from avoidd.sim.server import serve
 from avoidd.sim.track import read_track
+from avoidd.sim.world import World, load_world
+from avoidd.sim.world_file import WorldError
 from avoidd.systemd_notify import Notifier
 
-DEMO_MISSION = Path(__file__).resolve().parent.parent / "missions" / "demo.waypoints"
+ROOT = Path(__file__).resolve().parent.parent
+DEMO_MISSION = ROOT / "missions" / "demo.waypoints"
+DEMO_WORLD = ROOT / "worlds" / "single_obstacle.yaml"
+
+
+@dataclass(frozen=True)
+class DemoFlight:
+    track_path: Path
+    world: World | None
+    perception: PerceptionReport | None  # the daemon's last map report
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +57,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="QGC WPL 110 file to fly (default: the shipped demo mission)")
     parser.add_argument("--out", type=Path, default=Path("out/demo"),
                         help="folder for the track and the PNG")
-    parser.add_argument("--time-scale", type=float, default=4.0,
+    parser.add_argument("--world", default=str(DEMO_WORLD),
+                        help="world the simulated depth camera sees (default: "
+                             "worlds/single_obstacle.yaml, a box the mission flies over); "
+                             "'none': no camera")
+    parser.add_argument("--time-scale", type=float, default=2.0,
                         help="simulated seconds per wall second")
     parser.add_argument("--position-noise-m", type=float, default=0.02,
                         help="GPS-like noise on the reported position (std dev, m)")
@@ -97,15 +118,24 @@ class _Printer:
 
 
 async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: Path,
-              tcp_port: int | None, timeout_s: float) -> Path:
-    """Fly `items` in the simulator under the daemon; returns the true track's path."""
+              tcp_port: int | None, timeout_s: float, world: World | None) -> DemoFlight:
+    """Fly `items` in the simulator under the daemon, with the depth camera looking at
+    `world` when there is one."""
     out.mkdir(parents=True, exist_ok=True)
     track_path = out / "track.jsonl"
+    track_path.unlink(missing_ok=True)
     daemon_port, gcs_port = _free_udp_port(), _free_udp_port()
     ready, stop = asyncio.Event(), asyncio.Event()
     config = default_config()
+    camera = None
+    cam_config = dataclasses.replace(config.camera, source="none")
+    if world is not None:
+        socket_path = str(out / "camera.sock")
+        camera = CameraSetup(world, CameraModel(), mount(config.camera), socket_path)
+        cam_config = dataclasses.replace(config.camera, source="sim", sim_socket=socket_path)
     config = dataclasses.replace(
-        config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"))
+        config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"),
+        camera=cam_config)
     daemon = Daemon(config, clock=clock, notifier=Notifier(None))
     gcs_link = make_link(f"udpin:127.0.0.1:{gcs_port}")
     await gcs_link.open()
@@ -114,7 +144,8 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
         sim_task = tg.create_task(serve(
             options, tcp_port=tcp_port, udp_out=[("127.0.0.1", daemon_port),
                                                  ("127.0.0.1", gcs_port)],
-            time_scale=clock.scale, track_path=track_path, ready=ready, stop=stop))
+            time_scale=clock.scale, track_path=track_path, ready=ready, stop=stop,
+            camera=camera))
         await ready.wait()
         daemon_task = tg.create_task(daemon.run())
         pump = tg.create_task(_pump(gcs, gcs_link, clock))
@@ -123,6 +154,7 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
             await _script(gcs, clock, items, timeout_s)
         finally:
             await clock.sleep(1.0)
+            report = daemon.perception.latest if daemon.perception else None
             daemon.stop_requested.set()
             await daemon_task
             stop.set()
@@ -130,7 +162,7 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
             pump.cancel()
             printer.cancel()
     await gcs_link.close()
-    return track_path
+    return DemoFlight(track_path, world, report)
 
 
 async def _script(gcs: GroundStation, clock: Clock, items: list[MissionItem],
@@ -166,11 +198,19 @@ def main(args: argparse.Namespace) -> int:
     options = SimOptions(position_noise_m=args.position_noise_m,
                          wind_speed_m_s=args.wind_speed_m_s, wind_from_deg=300.0,
                          gust_m_s=args.wind_speed_m_s / 2)
+    world = None
+    if args.world != "none":
+        try:
+            world = load_world(args.world)
+        except (OSError, WorldError) as err:
+            print(f"avoidd demo: {err}", file=sys.stderr)
+            return 2
     clock = Clock(args.time_scale, start_s=0.0)
-    print(f"avoidd demo: flying {args.mission.name} at {args.time_scale:g}x real time")
+    where = f" in {world.name}" if world else ""
+    print(f"avoidd demo: flying {args.mission.name}{where} at {args.time_scale:g}x real time")
     try:
-        track_path = asyncio.run(fly(items, options, clock, args.out, args.tcp_port or None,
-                                     args.timeout_s))
+        flight = asyncio.run(fly(items, options, clock, args.out, args.tcp_port or None,
+                                 args.timeout_s, world))
     except BaseExceptionGroup as group:
         failures, rest = group.split((TimeoutError, RuntimeError))
         if rest is not None or failures is None:
@@ -178,11 +218,27 @@ def main(args: argparse.Namespace) -> int:
         for err in failures.exceptions:
             print(err, file=sys.stderr)
         return 1
-    track = list(read_track(track_path))
+    track = list(read_track(flight.track_path))
     points = mission_route(items, options.home)
     summary = summarize(track, points)
     png = args.out / "demo.png"
-    write_flight_png(png, track, points, title=f"avoidd demo: {args.mission.name}")
+    write_flight_png(png, track, points, title=f"avoidd demo: {args.mission.name}",
+                     map_view=_map_view(flight, track))
     print(format_summary(summary))
-    print(f"track: {track_path}\nplot:  {png}")
+    if flight.perception is not None:
+        st = flight.perception.stats
+        print(f"perception: {st['frames']} frames, {st['inserted']} mapped, "
+              f"{st['dropped_no_pose']} without a pose, map "
+              f"{flight.perception.snapshot.num_leaves} leaves")
+    print(f"track: {flight.track_path}\nplot:  {png}")
     return 0
+
+
+def _map_view(flight: DemoFlight, track: list) -> MapView | None:
+    """The last map, as voxels from 0.3 m above the ground up, against the true world."""
+    if flight.perception is None or flight.world is None:
+        return None
+    occupied = snapshot_occupied_centres(flight.perception.snapshot)
+    outlines = flight.world.outlines_at(track[-1].t_s if track else 0.0)
+    return MapView(occupied, flight.perception.snapshot.resolution_m, outlines,
+                   slice_down_m=(-100.0, -0.3))

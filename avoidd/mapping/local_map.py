@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import octomap
 
-from avoidd.mapping.keys import box_key_range, cube_centres, depth_for_cell
+from avoidd.mapping.keys import box_key_range, depth_for_cell
+from avoidd.mapping.leaves import occupied_centres
 from avoidd.mapping.occupancy import Occupancy
 from avoidd.mapping.settings import MapSettings
 from avoidd.mapping.snapshot import MapSnapshot
@@ -166,27 +167,7 @@ class LocalMap:
                          bbox_max: np.ndarray | None = None) -> np.ndarray:
         """(M, 3) centres of the occupied finest voxels (inside the box if one is given),
         sorted. For plots and tests: it walks the leaves in Python, ~20 ms per 200k."""
-        if (bbox_min is None) != (bbox_max is None):
-            raise ValueError("give both bbox_min and bbox_max, or neither")
-        boxed = bbox_min is not None
-        if boxed:
-            lo, hi = np.asarray(bbox_min, float), np.asarray(bbox_max, float)
-            leaves = self._tree.begin_leafs_bbx(lo, hi)
-        else:
-            leaves = self._tree.begin_leafs()
-        res = self.settings.resolution_m
-        chunks = []
-        for leaf in leaves:
-            if self._tree.isNodeOccupied(leaf):
-                size = leaf.getSize()
-                c = leaf.getCoordinate()
-                chunks.append(c[None, :] if size < 1.5 * res else cube_centres(c, size, res))
-        if not chunks:
-            return np.empty((0, 3))
-        pts = np.concatenate(chunks)
-        if boxed:
-            pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
-        return pts[np.lexsort(pts.T[::-1])]
+        return occupied_centres(self._tree, self.settings.resolution_m, bbox_min, bbox_max)
 
     @property
     def num_leaves(self) -> int:

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import octomap
 
+from avoidd.mapping.leaves import occupied_centres
+
 if TYPE_CHECKING:
     import fcl
 
@@ -44,6 +46,11 @@ def octree_from_snapshot(s: MapSnapshot) -> octomap.OcTree:
     if not tree.readBinary(s.binary):
         raise ValueError("octomap could not read the snapshot")
     return tree
+
+
+def snapshot_occupied_centres(s: MapSnapshot) -> np.ndarray:
+    """(M, 3) occupied voxel centres of a snapshot (see leaves.occupied_centres)."""
+    return occupied_centres(octree_from_snapshot(s), s.resolution_m)
 
 
 def fcl_octree(s: MapSnapshot) -> fcl.OcTree:

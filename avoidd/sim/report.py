@@ -84,9 +84,21 @@ def format_summary(s: FlightSummary) -> str:
     ])
 
 
+@dataclass(frozen=True)
+class MapView:
+    """What the daemon mapped, beside what is really there, for the top-down map panel."""
+
+    occupied_ned: np.ndarray  # (N, 3) occupied voxel centres
+    resolution_m: float
+    outlines_ne: list[np.ndarray]  # true obstacle outlines, (K, 2) north/east polygons
+    slice_down_m: tuple[float, float] | None = None  # only voxels in this band of down
+
+
 def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
-                     waypoints_ned: Sequence[Ned], title: str = "avoidd demo") -> None:
-    """Plot the track top-down, altitude and speed over time, and save a PNG."""
+                     waypoints_ned: Sequence[Ned], title: str = "avoidd demo",
+                     map_view: MapView | None = None) -> None:
+    """Plot the track top-down, altitude and speed over time (and, with `map_view`, a
+    top-down slice of the map against the true obstacles), and save a PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -96,12 +108,15 @@ def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
     vel = np.array([(s.vn_m_s, s.ve_m_s, s.vd_m_s) for s in track], dtype=float).reshape(-1, 3)
     summary = summarize(track, waypoints_ned)
 
-    fig = Figure(figsize=(13, 7.5), dpi=100, layout="constrained")
+    columns = 3 if map_view is not None else 2
+    fig = Figure(figsize=(6.5 * columns, 7.5), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.25, 1))
+    grid = fig.add_gridspec(2, columns, width_ratios=(1.25,) * (columns - 1) + (1,))
     top = fig.add_subplot(grid[:, 0])
-    alt = fig.add_subplot(grid[0, 1])
-    speed = fig.add_subplot(grid[1, 1], sharex=alt)
+    alt = fig.add_subplot(grid[0, columns - 1])
+    speed = fig.add_subplot(grid[1, columns - 1], sharex=alt)
+    if map_view is not None:
+        _plot_map(fig.add_subplot(grid[:, 1]), map_view, pos)
     fig.suptitle(
         f"{title}\nflight {summary.duration_s:.1f} s, {summary.distance_m:.0f} m, "
         f"max deviation {summary.max_deviation_m:.2f} m",
@@ -148,6 +163,42 @@ def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
     speed.grid(True, alpha=0.3)
 
     fig.savefig(path, format="png")
+
+
+def _plot_map(ax, view: MapView, pos: np.ndarray) -> None:
+    """Columns holding an occupied voxel, seen from above, in black, and the true obstacle
+    outlines in red: where the two disagree, the map is wrong."""
+    pts = view.occupied_ned
+    if view.slice_down_m is not None and len(pts):
+        lo, hi = view.slice_down_m
+        pts = pts[(pts[:, 2] >= lo) & (pts[:, 2] <= hi)]
+    if len(pts):
+        r = view.resolution_m
+        n0, e0 = pts[:, 0].min() - r, pts[:, 1].min() - r
+        n_bins = int(np.ceil((pts[:, 0].max() + r - n0) / r))
+        e_bins = int(np.ceil((pts[:, 1].max() + r - e0) / r))
+        hist, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=(n_bins, e_bins),
+                                    range=((n0, n0 + n_bins * r), (e0, e0 + e_bins * r)))
+        masked = np.ma.masked_equal((hist > 0).astype(float), 0)
+        ax.imshow(masked, origin="lower", cmap="Greys", vmin=0, vmax=1,
+                  extent=(e0, e0 + e_bins * r, n0, n0 + n_bins * r), interpolation="nearest",
+                  aspect="equal")
+    for i, outline in enumerate(view.outlines_ne):
+        ring = np.vstack([outline, outline[:1]])
+        ax.plot(ring[:, 1], ring[:, 0], "-", color="tab:red", lw=1.2,
+                label="true obstacles" if i == 0 else None)
+    if len(pos):
+        ax.plot(pos[:, 1], pos[:, 0], "-", color="tab:blue", lw=1, alpha=0.5, label="flown")
+    band = ""
+    if view.slice_down_m is not None:
+        lo, hi = -view.slice_down_m[1], -view.slice_down_m[0]
+        band = f", {lo:.1f} m up and higher" if hi > 50 else f", {lo:.1f}-{hi:.1f} m up"
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"map: {len(pts)} occupied voxels{band}")
+    ax.set_xlabel("east (m)")
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=9)
 
 
 _LabelGroup = tuple[tuple[float, float], list[int]]

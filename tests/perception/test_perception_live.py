@@ -13,7 +13,7 @@ from conftest import world_from_yaml
 from avoidd.app import Daemon
 from avoidd.config import default_config
 from avoidd.geometry import camera_mount
-from avoidd.mapping.snapshot import octree_from_snapshot
+from avoidd.mapping.snapshot import snapshot_occupied_centres
 from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.options import SimOptions
@@ -72,12 +72,7 @@ def test_the_daemon_maps_the_simulated_camera_through_its_worker(tmp_path):
     # Frames that arrived before the first TIMESYNC reply carry arrival stamps; after it,
     # every frame is placed with the mapping.
     assert report.source["frames"] - report.source["unsynced"] >= 20, report.source
-    tree = octree_from_snapshot(report.snapshot)
-    centres = []
-    for leaf in tree.begin_leafs():
-        if tree.isNodeOccupied(leaf):
-            centres.append(leaf.getCoordinate())
-    centres = np.array(centres)
+    centres = snapshot_occupied_centres(report.snapshot)
     assert len(centres) > 100
     ahead = centres[np.abs(centres[:, 1]) < 1.0]
     assert np.all(np.abs(ahead[:, 0] - 3.0) <= 0.15), np.unique(ahead[:, 0])

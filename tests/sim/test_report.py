@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from avoidd.sim.report import FlightSummary, format_summary, summarize, write_flight_png
+from avoidd.sim.report import FlightSummary, MapView, format_summary, summarize, write_flight_png
 from avoidd.sim.track import TrackSample
 
 SPEED = 2.0
@@ -153,6 +153,15 @@ def test_png_is_written(tmp_path) -> None:
     assert _png_size(data) == (1300, 750)
     assert 20_000 < len(data) < 1_000_000
     assert data.endswith(b"IEND\xaeB`\x82")
+
+
+def test_png_with_the_map_panel(tmp_path) -> None:
+    path = tmp_path / "map.png"
+    wall = np.array([[5.05, e, -1.05] for e in np.arange(-1.0, 1.0, 0.1)])
+    outline = np.array([[5.0, -1.0], [5.2, -1.0], [5.2, 1.0], [5.0, 1.0]])
+    view = MapView(wall, 0.1, [outline], slice_down_m=(-100.0, -0.3))
+    write_flight_png(path, fly(SQUARE_WPS), SQUARE_WPS, title="square", map_view=view)
+    assert _png_size(path.read_bytes()) == (1950, 750)  # a third column for the map
 
 
 def test_png_of_an_empty_track(tmp_path) -> None:
