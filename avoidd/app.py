@@ -4,6 +4,8 @@ The tasks only move bytes and time: everything that decides lives in the sans-I/
 `Companion`. SIGTERM or SIGINT sets an event; the supervisor then leaves the vehicle holding
 where it is (a final position target, which ArduPilot keeps forever), tells systemd it is
 stopping, and closes the link (the hypercorn pattern: a shutdown exception out of the group).
+With `record_dir`, every received MAVLink chunk is logged there (the perception worker
+records the frames); the recorder only queues, so it can never stall or stop the flight.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import asyncio
 import contextlib
 import logging
 import signal
+from pathlib import Path
 
 from avoidd.clock import Clock
 from avoidd.companion import Companion
@@ -19,6 +22,7 @@ from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import Config
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
+from avoidd.sensing.recording import BackgroundTlogWriter
 from avoidd.systemd_notify import Notifier
 
 log = logging.getLogger(__name__)
@@ -33,14 +37,19 @@ class _Shutdown(Exception):
 
 class Daemon:
     def __init__(self, config: Config, link: Link | None = None,
-                 notifier: Notifier | None = None, clock: Clock | None = None) -> None:
+                 notifier: Notifier | None = None, clock: Clock | None = None,
+                 record_dir: Path | None = None) -> None:
         self.config = config
+        # First: a folder that cannot hold the recording is refused before anything starts.
+        self.recorder = None if record_dir is None else BackgroundTlogWriter(record_dir)
+        if record_dir is not None and config.camera.source == "none":
+            log.warning("camera.source is none: the recording holds MAVLink only")
         self.link = link or make_link(config.link.url)
         self.notifier = notifier or Notifier.from_env()
         self.clock = clock or Clock()
         self.perception = (None if config.camera.source == "none"
                            else PerceptionProcess(config, self.clock,
-                                                  config.logging.level.upper()))
+                                                  config.logging.level.upper(), record_dir))
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None)
         self.stop_requested = asyncio.Event()
@@ -71,6 +80,8 @@ class Daemon:
             await self.link.close()
             if self.perception is not None:
                 self.perception.stop()
+            if self.recorder is not None:
+                self.recorder.close()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -86,6 +97,8 @@ class Daemon:
         while True:
             data = await self.link.recv()
             now = self.clock.now()
+            if self.recorder is not None:
+                self.recorder.add(data, now)
             self.companion.receive(data, now)
             self.link.send(self.companion.poll(now))
 
@@ -126,8 +139,12 @@ class Daemon:
             await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
 
 
-async def run_daemon(config: Config) -> None:
-    daemon = Daemon(config)
+async def run_daemon(config: Config, record_dir: Path | None = None,
+                     duration_s: float | None = None) -> None:
+    """`avoidd run` (and `avoidd record`, which adds a folder and optionally a duration)."""
+    daemon = Daemon(config, record_dir=record_dir)
     daemon.install_signal_handlers()
+    if duration_s is not None:
+        asyncio.get_running_loop().call_later(duration_s, daemon.stop_requested.set)
     with contextlib.suppress(asyncio.CancelledError):
         await daemon.run()

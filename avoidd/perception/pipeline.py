@@ -85,3 +85,26 @@ class PerceptionPipeline:
         if self._keep_timings:
             self.stats.total_ms.append(outcome.total_ms)
         return outcome
+
+
+class PendingFrame:
+    """The newest frame, held until the pose stream has caught up with its timestamp: the
+    rule the live worker and the replay share, so both place frames alike."""
+
+    def __init__(self, pipeline: PerceptionPipeline, tolerance_s: float) -> None:
+        self.pipeline = pipeline
+        self.tolerance_s = tolerance_s
+        self.frame: DepthFrame | None = None
+
+    def offer(self, frame: DepthFrame | None, now: float) -> None:
+        if frame is not None:
+            if self.frame is not None:
+                self.pipeline.process(self.frame)  # superseded: place it with what we have
+            self.frame = frame
+        if self.frame is None:
+            return
+        newest = self.pipeline.poses.newest_s
+        caught_up = newest is not None and newest >= self.frame.t_s
+        if caught_up or now - self.frame.t_s > 3 * self.tolerance_s:
+            self.pipeline.process(self.frame)
+            self.frame = None

@@ -3,7 +3,8 @@
 OctoMap's insert and OMPL's solve hold the GIL, so perception gets its own process: the
 MAVLink loop never waits for a frame. Poses come in through the shared-memory PoseRing; map
 snapshots and statistics go out through a small queue, newest first and dropped when the
-reader is slow, never queued without bound.
+reader is slow, never queued without bound. With `record_dir` (`avoidd record`), every frame
+read is also written there, the frame half of the recording.
 """
 
 from __future__ import annotations
@@ -15,17 +16,19 @@ import os
 import queue
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import cv2
 
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.mapping.snapshot import MapSnapshot
-from avoidd.perception.pipeline import PerceptionPipeline, PerceptionStats
+from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.perception.sources import make_source
 from avoidd.sensing.frame import DepthFrame
+from avoidd.sensing.recording import FrameWriter, RecordingError
 
 log = logging.getLogger(__name__)
 
@@ -42,30 +45,8 @@ class PerceptionReport:
     snapshot: MapSnapshot
 
 
-class _Pending:
-    """The newest frame, held until the pose stream has caught up with its timestamp."""
-
-    def __init__(self, pipeline: PerceptionPipeline, tolerance_s: float) -> None:
-        self.pipeline = pipeline
-        self.tolerance_s = tolerance_s
-        self.frame: DepthFrame | None = None
-
-    def offer(self, frame: DepthFrame | None, now: float) -> None:
-        if frame is not None:
-            if self.frame is not None:
-                self.pipeline.process(self.frame)  # superseded: place it with what we have
-            self.frame = frame
-        if self.frame is None:
-            return
-        newest = self.pipeline.poses.newest_s
-        caught_up = newest is not None and newest >= self.frame.t_s
-        if caught_up or now - self.frame.t_s > 3 * self.tolerance_s:
-            self.pipeline.process(self.frame)
-            self.frame = None
-
-
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
-                log_level: str = "INFO") -> None:
+                log_level: str = "INFO", record_dir: Path | None = None) -> None:
     logging.basicConfig(level=log_level, format="%(asctime)s %(levelname)s perception: "
                                                 "%(message)s")
     # One core's worth of work: OpenCV's and OpenBLAS's thread pools only fight the MAVLink
@@ -78,7 +59,8 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
         source.open()
     period = 1.0 / config.map.snapshot_rate_hz
     next_report = clock.now()
-    pending = _Pending(pipeline, config.perception.pose_tolerance_s)
+    pending = PendingFrame(pipeline, config.perception.pose_tolerance_s)
+    recorder = _open_recorder(record_dir) if source is not None else None
     try:
         while not stop.is_set():
             for sample in ring.read_new():
@@ -86,6 +68,8 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
             frame = source.read(_READ_TIMEOUT_S) if source is not None else None
             if source is None:
                 time.sleep(_READ_TIMEOUT_S)
+            if frame is not None and recorder is not None:
+                recorder = _record(recorder, frame)
             now = clock.now()
             pending.offer(frame, now)
             if now >= next_report:
@@ -94,6 +78,32 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     finally:
         if source is not None:
             source.close()
+        if recorder is not None:
+            with contextlib.suppress(OSError):
+                recorder.close()
+
+
+def _open_recorder(record_dir: Path | None) -> FrameWriter | None:
+    """The frame half of `--record`; a folder that cannot be written costs the recording only."""
+    if record_dir is None:
+        return None
+    try:
+        return FrameWriter(record_dir)
+    except RecordingError as err:
+        log.error("not recording frames: %s", err)
+        return None
+
+
+def _record(recorder: FrameWriter, frame: DepthFrame) -> FrameWriter | None:
+    """Write one frame; the first error is logged and ends the recording, not perception."""
+    try:
+        recorder.add(frame)
+    except (OSError, RecordingError) as err:
+        log.error("recording stopped, perception goes on: %s", err)
+        with contextlib.suppress(OSError):
+            recorder.close()
+        return None
+    return recorder
 
 
 def _report(reports: mp.Queue, pipeline: PerceptionPipeline, source, now: float) -> None:
@@ -112,14 +122,15 @@ def _report(reports: mp.Queue, pipeline: PerceptionPipeline, source, now: float)
 class PerceptionProcess:
     """The daemon's handle on the worker: start, newest report, stop."""
 
-    def __init__(self, config: Config, clock: Clock, log_level: str = "INFO") -> None:
+    def __init__(self, config: Config, clock: Clock, log_level: str = "INFO",
+                 record_dir: Path | None = None) -> None:
         ctx = mp.get_context("spawn")
         self.ring = PoseRing(ctx=ctx)
         self._reports: mp.Queue = ctx.Queue(maxsize=4)
         self._stop = ctx.Event()
         self._proc = ctx.Process(target=worker_main, name="avoidd-perception", daemon=True,
                                  args=(config, self.ring, self._reports, self._stop, clock,
-                                       log_level))
+                                       log_level, record_dir))
         self.latest: PerceptionReport | None = None
 
     def start(self) -> None:

@@ -7,14 +7,22 @@ Layout (what `avoidd record` writes and ReplaySource reads):
   microseconds (our clock) then the raw message, so mavlogdump/MAVExplorer read it.
 Each line and message is flushed as it is written: a recording cut short by a crash or a
 power loss is readable up to its last complete frame.
+
+Two processes write one folder, each only its own files: the MAVLink process the tlog
+(TlogWriter, behind a thread in the daemon), the perception process the frames (FrameWriter).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import os
+import queue
 import struct
+import threading
+import time
 from collections.abc import Iterator
-from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
 
@@ -23,7 +31,10 @@ import cv2
 from avoidd.errors import AvoiddError
 from avoidd.sensing.frame import DepthFrame
 
-__all__ = ["FRAMES_DIR", "FRAMES_INDEX", "TLOG", "Recorder", "RecordingError", "read_tlog"]
+__all__ = ["FRAMES_DIR", "FRAMES_INDEX", "TLOG", "BackgroundTlogWriter", "FrameWriter",
+           "Recorder", "RecordingError", "TlogWriter", "read_tlog"]
+
+log = logging.getLogger(__name__)
 
 FRAMES_DIR = "frames"
 FRAMES_INDEX = "frames.jsonl"
@@ -32,6 +43,7 @@ TLOG = "mavlink.tlog"
 _TIMESTAMP = struct.Struct(">Q")
 _V1, _V2 = 0xFE, 0xFD
 _V2_SIGNED = 0x01  # MAVLink 2 incompat_flags: MAVLINK_IFLAG_SIGNED, 13-byte signature follows
+_DELETED_CHECK_S = 0.5
 
 
 class RecordingError(AvoiddError):
@@ -79,31 +91,24 @@ class _MavlinkSplitter:
         return out
 
 
-class Recorder:
-    """Writes a recording folder; `add_frame` and `add_mavlink` may be interleaved freely."""
+class FrameWriter:
+    """frames/ and frames.jsonl: the perception process's half of a recording."""
 
     def __init__(self, folder: str | Path, png_compression: int = 1) -> None:
         self.folder = Path(folder)
-        if (self.folder / FRAMES_INDEX).exists():
-            raise RecordingError(f"{self.folder} already holds a recording")
-        # Both files stay open for the recorder's life; the stack closes whichever opened.
-        self._files = ExitStack()
         try:
             (self.folder / FRAMES_DIR).mkdir(parents=True, exist_ok=True)
-            index = open(self.folder / FRAMES_INDEX, "w", encoding="utf-8")  # noqa: SIM115
-            self._index: IO[str] = self._files.enter_context(index)
-            tlog = open(self.folder / TLOG, "wb")  # noqa: SIM115
-            self._tlog: IO[bytes] = self._files.enter_context(tlog)
+            self._index: IO[str] = open(  # noqa: SIM115 - open for the writer's life
+                self.folder / FRAMES_INDEX, "x", encoding="utf-8")
+        except FileExistsError as err:
+            raise RecordingError(f"{self.folder} already holds a recording") from err
         except OSError as err:
-            self._files.close()
             raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
         # PNG level 1: frames are written at camera rate; higher levels cost time for little.
         self._png_params = [cv2.IMWRITE_PNG_COMPRESSION, png_compression]
-        self._splitter = _MavlinkSplitter()
         self.frames = 0
-        self.messages = 0
 
-    def add_frame(self, frame: DepthFrame) -> None:
+    def add(self, frame: DepthFrame) -> None:
         name = f"{FRAMES_DIR}/{self.frames:08d}.png"
         if not cv2.imwrite(str(self.folder / name), frame.depth, self._png_params):
             raise RecordingError(f"cannot write {self.folder / name}")
@@ -113,16 +118,126 @@ class Recorder:
         self._index.flush()
         self.frames += 1
 
-    def add_mavlink(self, data: bytes, t_s: float) -> None:
+    def close(self) -> None:
+        self._index.close()
+
+
+class TlogWriter:
+    """mavlink.tlog: the MAVLink process's half of a recording. It is created first, so it
+    is the one that refuses a folder already holding a recording."""
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / TLOG
+        if (self.folder / FRAMES_INDEX).exists():
+            raise RecordingError(f"{self.folder} already holds a recording")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115
+        except FileExistsError as err:
+            raise RecordingError(f"{self.folder} already holds a recording") from err
+        except OSError as err:
+            raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
+        self._splitter = _MavlinkSplitter()
+        self.messages = 0
+
+    def add(self, data: bytes, t_s: float) -> None:
         """Log bytes received at `t_s` (our clock); a frame split across calls is kept whole."""
         stamp = _TIMESTAMP.pack(max(0, round(t_s * 1e6)))
         for message in self._splitter.feed(data):
-            self._tlog.write(stamp + message)
+            self._file.write(stamp + message)
             self.messages += 1
-        self._tlog.flush()
+        self._file.flush()
+
+    @property
+    def deleted(self) -> bool:
+        """The file was unlinked (its folder removed): writes still succeed, into nothing."""
+        return os.fstat(self._file.fileno()).st_nlink == 0
 
     def close(self) -> None:
-        self._files.close()
+        self._file.close()
+
+
+class BackgroundTlogWriter:
+    """The daemon's tlog: `add` only queues, because the MAVLink loop must never wait for a
+    disk; a thread writes. The first error is logged and ends the recording, never the
+    flight. Raises RecordingError at construction, before anything flies."""
+
+    def __init__(self, folder: str | Path, queue_limit: int = 4096) -> None:
+        self._writer = TlogWriter(folder)
+        self._queue: queue.Queue[tuple[bytes, float] | None] = queue.Queue(queue_limit)
+        self.dropped = 0  # chunks lost because the writer thread was behind
+        self.failed = False
+        self._thread = threading.Thread(target=self._run, name="avoidd-tlog", daemon=True)
+        self._thread.start()
+
+    @property
+    def messages(self) -> int:
+        return self._writer.messages
+
+    def add(self, data: bytes, t_s: float) -> None:
+        if self.failed:
+            return
+        try:
+            self._queue.put_nowait((data, t_s))
+        except queue.Full:
+            self.dropped += 1
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        with contextlib.suppress(queue.Full):
+            self._queue.put(None, timeout=timeout_s)
+        self._thread.join(timeout_s)
+        if self.dropped:
+            log.warning("recording: %d MAVLink chunks dropped, the disk was too slow",
+                        self.dropped)
+
+    def _run(self) -> None:
+        next_check = time.monotonic() + _DELETED_CHECK_S
+        try:
+            while (item := self._queue.get()) is not None:
+                self._writer.add(*item)
+                if time.monotonic() >= next_check:
+                    next_check = time.monotonic() + _DELETED_CHECK_S
+                    if self._writer.deleted:
+                        raise RecordingError(f"{self._writer.path} was deleted")
+        except Exception as err:  # whatever went wrong, only the recording may stop
+            self.failed = True
+            log.error("recording stopped, the flight goes on: %s", err)
+        finally:
+            with contextlib.suppress(OSError):
+                self._writer.close()
+
+
+class Recorder:
+    """Both halves in one process (tests, tools); `add_frame` and `add_mavlink` may be
+    interleaved freely."""
+
+    def __init__(self, folder: str | Path, png_compression: int = 1) -> None:
+        self.folder = Path(folder)
+        self._tlog = TlogWriter(folder)
+        try:
+            self._frames = FrameWriter(folder, png_compression)
+        except RecordingError:
+            self._tlog.close()
+            raise
+
+    @property
+    def frames(self) -> int:
+        return self._frames.frames
+
+    @property
+    def messages(self) -> int:
+        return self._tlog.messages
+
+    def add_frame(self, frame: DepthFrame) -> None:
+        self._frames.add(frame)
+
+    def add_mavlink(self, data: bytes, t_s: float) -> None:
+        self._tlog.add(data, t_s)
+
+    def close(self) -> None:
+        self._frames.close()
+        self._tlog.close()
 
     def __enter__(self) -> Recorder:
         return self
