@@ -28,6 +28,7 @@ def filter_settings(config: Config) -> FilterSettings:
         voxel_m=config.map.resolution_m, min_points_per_voxel=p.min_points_per_voxel,
         airframe_box_m=(p.airframe_half_x_m, p.airframe_half_y_m, p.airframe_half_z_m),
         ground_clearance_m=p.ground_clearance_m,
+        carve_radius_m=config.map.max_range_m + config.map.resolution_m,
     ).validate()
 
 

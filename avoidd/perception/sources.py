@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from avoidd.clock import Clock
@@ -34,6 +35,12 @@ def make_source(config: Config, ring: PoseRing, clock: Clock) -> DepthSource | N
     folder = Path(cam.replay_path)
     if not cam.replay_path or not folder.is_dir():
         raise FrameError(f"camera.replay_path: {cam.replay_path!r} is not a folder")
+    # Standing in for a camera: paced as recorded and stamped on our clock, or no frame
+    # would ever meet a live pose.
+    def sleep(seconds: float) -> None:
+        time.sleep(seconds / clock.scale)
+
     if (folder / FRAMES_INDEX).exists():
-        return ReplaySource(folder)
-    return PngFolderSource(folder, intrinsics(cam))
+        return ReplaySource(folder, realtime=True, restamp=True, clock=clock.now, sleep=sleep)
+    return PngFolderSource(folder, intrinsics(cam), realtime=True, restamp=True,
+                           clock=clock.now, sleep=sleep)

@@ -63,11 +63,12 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     recorder = _open_recorder(record_dir) if source is not None else None
     try:
         while not stop.is_set():
-            for sample in ring.read_new():
-                pipeline.add_pose(sample)
             frame = source.read(_READ_TIMEOUT_S) if source is not None else None
             if source is None:
                 time.sleep(_READ_TIMEOUT_S)
+            # Poses after the (blocking) read: the freshest ones decide whether a frame waits.
+            for sample in ring.read_new():
+                pipeline.add_pose(sample)
             if frame is not None and recorder is not None:
                 recorder = _record(recorder, frame)
             now = clock.now()

@@ -63,9 +63,11 @@ class FilterSettings:
     # obstacles, but they prove the space in front of them empty: they only carve free space.
     # Without them, open space beyond the obstacle range would stay unknown forever.
     free_space_depth_m: float = 10.0
-    # Free-space-only rays are thinned to one per cell of this many voxels: a ray carves a
-    # whole line of voxels, so neighbouring ones add little but cost as much as a hit.
-    free_space_thinning: int = 3
+    # Those free-space rays are cut to this length and then kept one per voxel of their end:
+    # rays through the same end voxel carve the same line, so this thins them evenly by
+    # angle, and every voxel nearer than this is still crossed. It must exceed the map's
+    # max_range_m, so the cut ends carve space and mark nothing occupied.
+    carve_radius_m: float = 5.1
 
     def validate(self) -> FilterSettings:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
@@ -83,14 +85,11 @@ class FilterSettings:
                 raise FrameError(f"filter.{name} must be one of {allowed}, "
                                  f"got {getattr(self, name)!r}")
         non_negative = ("flying_pixel_m", "ground_clearance_m", "ground_near_m",
-                        "free_space_depth_m")
+                        "free_space_depth_m", "carve_radius_m")
         for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise FrameError(f"filter.{name} must be finite and >= 0, got {value!r}")
-        if not (isinstance(self.free_space_thinning, int) and self.free_space_thinning >= 1):
-            raise FrameError(f"filter.free_space_thinning must be an integer >= 1, "
-                             f"got {self.free_space_thinning!r}")
         if not (isinstance(self.min_points_per_voxel, int) and self.min_points_per_voxel >= 1):
             raise FrameError(f"filter.min_points_per_voxel must be an integer >= 1, "
                              f"got {self.min_points_per_voxel!r}")
@@ -293,13 +292,15 @@ def process(frame: DepthFrame, camera_to_world: Pose, body_to_world: Pose,
         near = np.flatnonzero(points_cam[:, 2] <= reach)
         if near.size:
             keep[near] &= _outside_box(points[near], body_to_world, settings.airframe_box_m)
-    beyond = np.einsum("ij,ij->i", points_cam, points_cam) > settings.max_depth_m ** 2
+    range_sq = np.einsum("ij,ij->i", points_cam, points_cam)
+    beyond = range_sq > settings.max_depth_m ** 2
     free = np.empty((0, 3))
     if beyond.any():
         far_keep = keep & beyond
         keep &= ~beyond
-        free = _voxel_hash(points[far_keep], settings.voxel_m * settings.free_space_thinning,
-                           settings.min_points_per_voxel)[0]
+        scale = settings.carve_radius_m / np.sqrt(range_sq[far_keep])
+        cut = origin + (points[far_keep] - origin) * scale[:, None]
+        free = _voxel_hash(cut, settings.voxel_m, settings.min_points_per_voxel)[0]
     kept = points[keep] if not keep.all() else points
     centres, kept_points = _voxel_hash(kept, settings.voxel_m, settings.min_points_per_voxel)
     return FilterResult(centres, origin, int(raw_points), kept_points,

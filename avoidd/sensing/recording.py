@@ -184,8 +184,9 @@ class BackgroundTlogWriter:
             self.dropped += 1
 
     def close(self, timeout_s: float = 2.0) -> None:
-        with contextlib.suppress(queue.Full):
-            self._queue.put(None, timeout=timeout_s)
+        """Let the thread write what is queued, for at most `timeout_s`."""
+        with contextlib.suppress(queue.Full):  # full: the thread is dead or gets it later
+            self._queue.put_nowait(None)
         self._thread.join(timeout_s)
         if self.dropped:
             log.warning("recording: %d MAVLink chunks dropped, the disk was too slow",

@@ -2,7 +2,9 @@
 
 Replay is deterministic: the same folder gives the same frames, byte for byte, with the
 recorded timestamps. By default frames come as fast as they are read (tests, benchmarks);
-with `realtime=True` they are paced by their recorded times, starting at the first `read`.
+with `realtime=True` they are paced by their recorded times, starting at the first `read`,
+and with `restamp=True` as well they carry their due time on `clock` instead of the recorded
+one: the recording then stands in for a live camera (`camera.source: replay`).
 """
 
 from __future__ import annotations
@@ -35,8 +37,11 @@ class _Entry:
 class _FileSource:
     """Shared playback: entries in order, optional pacing, unreadable files counted."""
 
-    def __init__(self, realtime: bool, clock: Clock, sleep: Sleep) -> None:
+    def __init__(self, realtime: bool, clock: Clock, sleep: Sleep, restamp: bool = False) -> None:
+        if restamp and not realtime:
+            raise ValueError("restamp needs realtime: a due time exists only when paced")
         self.realtime = realtime
+        self.restamp = restamp
         self.stats = SourceStats()
         self._clock = clock
         self._sleep = sleep
@@ -57,7 +62,7 @@ class _FileSource:
             if self.realtime and not self._wait_until_due(entry.t_s, timeout_s):
                 return None
             self._next += 1
-            frame = self._load(entry)
+            frame = self._load(entry, self._due(entry.t_s) if self.restamp else entry.t_s)
             if frame is not None:
                 self.stats.frames += 1
                 return frame
@@ -68,11 +73,15 @@ class _FileSource:
     def close(self) -> None:
         self._next = len(self._entries)
 
+    def _due(self, t_s: float) -> float:
+        assert self._start is not None
+        return self._start[0] + (t_s - self._start[1])
+
     def _wait_until_due(self, t_s: float, timeout_s: float) -> bool:
         now = self._clock()
         if self._start is None:
             self._start = (now, t_s)
-        due = self._start[0] + (t_s - self._start[1])
+        due = self._due(t_s)
         if due - now > timeout_s:
             self._sleep(max(0.0, timeout_s))
             return False
@@ -80,12 +89,12 @@ class _FileSource:
             self._sleep(due - now)
         return True
 
-    def _load(self, entry: _Entry) -> DepthFrame | None:
+    def _load(self, entry: _Entry, t_s: float) -> DepthFrame | None:
         depth = cv2.imread(str(entry.path), cv2.IMREAD_UNCHANGED)
         try:
             if depth is None:
                 raise FrameError(f"cannot read {entry.path}")
-            return DepthFrame.checked(depth, entry.intrinsics, entry.t_s, entry.seq)
+            return DepthFrame.checked(depth, entry.intrinsics, t_s, entry.seq)
         except FrameError:
             self.stats.errors += 1
             self.stats.dropped += 1
@@ -95,9 +104,9 @@ class _FileSource:
 class ReplaySource(_FileSource):
     """The frames of a recording folder (see recording.py), in order, as recorded."""
 
-    def __init__(self, folder: str | Path, realtime: bool = False, *,
+    def __init__(self, folder: str | Path, realtime: bool = False, *, restamp: bool = False,
                  clock: Clock = time.monotonic, sleep: Sleep = time.sleep) -> None:
-        super().__init__(realtime, clock, sleep)
+        super().__init__(realtime, clock, sleep, restamp)
         self.folder = Path(folder)
 
     def open(self) -> None:
@@ -132,8 +141,9 @@ class PngFolderSource(_FileSource):
     """
 
     def __init__(self, folder: str | Path, intrinsics: Intrinsics, realtime: bool = False, *,
-                 clock: Clock = time.monotonic, sleep: Sleep = time.sleep) -> None:
-        super().__init__(realtime, clock, sleep)
+                 restamp: bool = False, clock: Clock = time.monotonic,
+                 sleep: Sleep = time.sleep) -> None:
+        super().__init__(realtime, clock, sleep, restamp)
         self.folder = Path(folder)
         self.intrinsics = intrinsics
 

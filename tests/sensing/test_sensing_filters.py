@@ -205,5 +205,9 @@ def test_readings_beyond_the_obstacle_range_only_carve_free_space():
     result = process(DepthFrame.checked(depth, D435_640, 0.0, 0),
                      body.compose(camera_mount((0.0, 0.0, 0.0))), body, SETTINGS)
     assert len(result.points_world) and np.all(result.points_world[:, 0] < 2.2)
-    assert len(result.free_world) and np.all(result.free_world[:, 0] > 5.0)
+    # Free-space ends are cut to the carve radius: beyond the map's range, so they mark
+    # nothing occupied, and one per voxel there.
+    ranges = np.linalg.norm(result.free_world - result.origin_world, axis=1)
+    assert len(result.free_world) and np.all(np.abs(ranges - SETTINGS.carve_radius_m) < 0.1)
+    assert len(np.unique(np.floor(result.free_world / 0.1), axis=0)) == len(result.free_world)
     assert len(result.rays_world) == len(result.points_world) + len(result.free_world)

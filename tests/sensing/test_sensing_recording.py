@@ -153,3 +153,50 @@ def test_png_folder_without_times_is_a_configuration_error(tmp_path):
 
     with pytest.raises(FrameError, match="frame.png"):
         PngFolderSource(tmp_path, SMALL).open()
+
+
+def test_restamped_replay_carries_our_clock_for_a_live_worker(tmp_path):
+    with Recorder(tmp_path) as rec:
+        for frame in _frames(2):
+            rec.add_frame(frame)
+    clock = FakeClock(5.0)
+    source = ReplaySource(tmp_path, realtime=True, restamp=True, clock=clock.now,
+                          sleep=clock.sleep)
+    source.open()
+    assert source.read(1.0).t_s == 5.0
+    assert source.read(1.0).t_s == pytest.approx(5.0 + 1 / 30 + 1e-7)  # paced as recorded
+    with pytest.raises(ValueError):
+        ReplaySource(tmp_path, restamp=True)
+
+
+def test_background_tlog_writer_stops_with_one_error_when_its_file_goes(tmp_path, caplog,
+                                                                        monkeypatch):
+    import shutil
+    import time
+
+    from avoidd.sensing import recording
+
+    monkeypatch.setattr(recording, "_DELETED_CHECK_S", 0.0)
+    hb, att, _ = _messages()
+    writer = recording.BackgroundTlogWriter(tmp_path / "rec")
+    writer.add(hb, 1.0)
+    end = time.monotonic() + 5
+    while writer.messages < 1 and time.monotonic() < end:
+        time.sleep(0.01)
+    assert list(read_tlog(tmp_path / "rec")) == [(1.0, hb)]
+    shutil.rmtree(tmp_path / "rec")
+    while not writer.failed and time.monotonic() < end:
+        writer.add(att, 2.0)
+        time.sleep(0.01)
+    writer.add(att, 3.0)  # after the error: ignored, never raises
+    writer.close()
+    errors = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert writer.failed and len(errors) == 1 and "deleted" in errors[0].getMessage()
+
+
+def test_the_tlog_half_refuses_a_folder_with_frames_in_it(tmp_path):
+    from avoidd.sensing.recording import FrameWriter, TlogWriter
+
+    FrameWriter(tmp_path).close()  # e.g. a recording whose tlog was deleted
+    with pytest.raises(RecordingError, match="already holds"):
+        TlogWriter(tmp_path)
