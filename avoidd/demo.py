@@ -12,7 +12,6 @@ import argparse
 import asyncio
 import dataclasses
 import math
-import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.report import MapView, format_summary, summarize, write_flight_png
 from avoidd.sim.route import mission_route
 from avoidd.sim.server import serve
@@ -72,11 +72,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout-s", type=float, default=600.0,
                         help="give up after this much simulated time")
 
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 async def _pump(gcs: GroundStation, link: Link, clock: Clock) -> None:
@@ -124,7 +119,7 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
     out.mkdir(parents=True, exist_ok=True)
     track_path = out / "track.jsonl"
     track_path.unlink(missing_ok=True)
-    daemon_port, gcs_port = _free_udp_port(), _free_udp_port()
+    daemon_port, gcs_port = free_port(), free_port()
     ready, stop = asyncio.Event(), asyncio.Event()
     config = default_config()
     camera = None

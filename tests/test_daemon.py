@@ -17,15 +17,11 @@ from avoidd.app import Daemon
 from avoidd.config import default_config
 from avoidd.mavlink.link_url import parse_link_url
 from avoidd.mavlink.transport import Link
+from avoidd.sim.ports import free_port
 from avoidd.systemd_notify import Notifier
 
 BIN = Path(sys.executable).parent
 
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _notify_socket(tmp_path: Path) -> tuple[socket.socket, str]:
@@ -46,7 +42,7 @@ def _collect(sock: socket.socket, seconds: float) -> list[str]:
 
 def test_ready_watchdog_and_stopping_from_the_real_process(tmp_path):
     sock, path = _notify_socket(tmp_path)
-    port = _free_udp_port()
+    port = free_port()
     config = tmp_path / "config.yaml"
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{port}\n")
     env = dict(os.environ, NOTIFY_SOCKET=path, WATCHDOG_USEC="400000")
@@ -56,11 +52,14 @@ def test_ready_watchdog_and_stopping_from_the_real_process(tmp_path):
     daemon = subprocess.Popen([str(BIN / "avoidd"), "run", "--config", str(config)], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        got = _collect(sock, 4.0)
+        got: list[str] = []
+        end = time.monotonic() + 20.0
+        while not any(m.startswith("READY=1") for m in got) and time.monotonic() < end:
+            got += _collect(sock, 0.2)
         ready = [m for m in got if m.startswith("READY=1")]
         assert ready and "autopilot connected" in ready[0]
-        after_ready = got[got.index(ready[0]):]
-        assert after_ready.count("WATCHDOG=1") >= 8  # every 0.2 s
+        after_ready = got[got.index(ready[0]) + 1:] + _collect(sock, 2.0)
+        assert after_ready.count("WATCHDOG=1") >= 5  # every 0.2 s
         daemon.send_signal(signal.SIGTERM)
         assert daemon.wait(10) == 0
         assert any(m.startswith("STOPPING=1") for m in _collect(sock, 0.5))

@@ -24,6 +24,7 @@ from avoidd.mavlink.codec import Codec
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.wpl import read_wpl, write_wpl
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.report import summarize
 from avoidd.sim.route import mission_route
 from avoidd.sim.track import TrackSample, read_track
@@ -36,11 +37,6 @@ BIN = Path(sys.executable).parent
 
 pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
 
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Process:
@@ -147,7 +143,7 @@ def _wait_track(path: Path, done, timeout_s: float, what: str) -> list[TrackSamp
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("e2e")
-    daemon_port, gcs_port = _free_udp_port(), _free_udp_port()
+    daemon_port, gcs_port = free_port(), free_port()
     track_path = tmp / "track.jsonl"
     config = tmp / "config.yaml"
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"

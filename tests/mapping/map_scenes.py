@@ -98,3 +98,13 @@ def crossing_frames(sensor: np.ndarray, n: int = 20):
         pos = sensor + [0.05 * i, 0.0, 0.0]
         person = walking_person(t, start_y_m=-1.0, speed_mps=1.2, x_m=2.5)
         yield frame(pos, [wall_x(4.03), FLOOR, pillar, person]), pos, t
+
+
+def crossing_map(sensor):
+    """A LocalMap after the whole crossing scene, seen from `sensor`."""
+    from avoidd.mapping.local_map import LocalMap
+
+    m = LocalMap(center_world=sensor)
+    for pts, pos, t in crossing_frames(sensor):
+        m.insert(pts, pos, t)
+    return m

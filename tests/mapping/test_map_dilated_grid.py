@@ -6,10 +6,9 @@ import time
 
 import numpy as np
 import pytest
-from map_scenes import crossing_frames
+from map_scenes import crossing_map
 
 from avoidd.mapping.dilated_grid import DilatedGrid, _dilate
-from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.occupancy import Occupancy
 
 SENSOR = np.array([0.0, 0.0, -1.0])
@@ -18,9 +17,7 @@ DRONE = np.array([0.25, 0.25, 0.1])
 
 @pytest.fixture(scope="module")
 def mapped():
-    m = LocalMap(center_world=SENSOR)
-    for pts, pos, t in crossing_frames(SENSOR):
-        m.insert(pts, pos, t)
+    m = crossing_map(SENSOR)
     return m, DilatedGrid.from_snapshot(m.snapshot(0.0), DRONE)
 
 

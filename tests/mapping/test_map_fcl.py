@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from map_scenes import crossing_frames
+from map_scenes import crossing_map
 
-from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.occupancy import Occupancy
 from avoidd.mapping.snapshot import FclBoxChecker, fcl_box_collides, fcl_octree
 
@@ -18,9 +17,7 @@ DRONE = np.array([0.25, 0.25, 0.1])
 
 @pytest.fixture(scope="module")
 def mapped():
-    m = LocalMap(center_world=SENSOR)
-    for pts, pos, t in crossing_frames(SENSOR):
-        m.insert(pts, pos, t)
+    m = crossing_map(SENSOR)
     return m, m.snapshot(0.0)
 
 

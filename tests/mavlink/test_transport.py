@@ -11,12 +11,7 @@ import pytest
 
 from avoidd.errors import LinkError
 from avoidd.mavlink.transport import SerialLink, TcpLink, make_link
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from avoidd.sim.ports import free_port
 
 
 async def _recv(link, timeout: float = 3.0) -> bytes:
@@ -25,7 +20,7 @@ async def _recv(link, timeout: float = 3.0) -> bytes:
 
 def test_udpin_answers_the_last_sender_and_udpout_sends_to_its_peer():
     async def scenario() -> None:
-        port = _free_port(socket.SOCK_DGRAM)
+        port = free_port(socket.SOCK_DGRAM)
         server = make_link(f"udpin:127.0.0.1:{port}")
         client = make_link(f"udpout:127.0.0.1:{port}")
         await server.open()

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import socket
 
 import numpy as np
 from conftest import world_from_yaml
@@ -17,6 +16,7 @@ from avoidd.mapping.snapshot import snapshot_occupied_centres
 from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
 
@@ -29,14 +29,9 @@ obstacles:
 """
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def test_the_daemon_maps_the_simulated_camera_through_its_worker(tmp_path):
-    port = _free_udp_port()
+    port = free_port()
     sock_path = str(tmp_path / "camera.sock")
     camera = CameraSetup(world_from_yaml(WALL, tmp_path), CameraModel(seed=3),
                          camera_mount((0.10, 0.0, -0.10)), sock_path)

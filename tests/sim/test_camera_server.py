@@ -28,6 +28,7 @@ from avoidd.sim.camera_task import (
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.external_camera import ReportedPoses, run_external_camera
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World, load_world
 
@@ -289,11 +290,6 @@ def test_reported_poses_are_interpolated_at_frame_times() -> None:
     assert poses.reboots == 1
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 class _Autopilot(asyncio.DatagramProtocol):
     def __init__(self) -> None:
@@ -306,7 +302,7 @@ class _Autopilot(asyncio.DatagramProtocol):
 
 def test_external_camera_renders_the_reported_pose(tmp_path: Path) -> None:
     async def scenario() -> tuple[list, list]:
-        port = _free_udp_port()
+        port = free_port()
         sock_path = str(tmp_path / "ext.sock")
         stop = asyncio.Event()
         task = asyncio.create_task(run_external_camera(

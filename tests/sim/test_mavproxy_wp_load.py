@@ -24,6 +24,7 @@ import pytest
 
 from avoidd.mavlink.codec import Codec
 from avoidd.mission.items import MissionItem
+from avoidd.sim.ports import free_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 pytestmark = pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="mavproxy.py not installed")
@@ -37,11 +38,6 @@ WPL = """QGC WPL 110
 5\t0\t3\t20\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1
 """
 
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class _Lines:
@@ -94,8 +90,8 @@ def _download_over_tcp(port: int, timeout_s: float = 10.0) -> list[MissionItem]:
 
 
 def test_mavproxy_wp_load(tmp_path: Path) -> None:
-    udp_port = _free_port(socket.SOCK_DGRAM)
-    tcp_port = _free_port(socket.SOCK_STREAM)
+    udp_port = free_port(socket.SOCK_DGRAM)
+    tcp_port = free_port(socket.SOCK_STREAM)
     wpl = tmp_path / "mission.waypoints"
     wpl.write_text(WPL)
     env = dict(os.environ, PYTHONUNBUFFERED="1", HOME=str(tmp_path))

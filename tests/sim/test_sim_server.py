@@ -10,13 +10,8 @@ from pathlib import Path
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class _UdpPeer(asyncio.DatagramProtocol):
@@ -41,8 +36,8 @@ async def _read_until(reader: asyncio.StreamReader, codec: Codec, kind: str,
 
 
 async def _scenario(tmp_path: Path) -> dict:
-    tcp_port = _free_port(socket.SOCK_STREAM)
-    udp_port = _free_port(socket.SOCK_DGRAM)
+    tcp_port = free_port(socket.SOCK_STREAM)
+    udp_port = free_port(socket.SOCK_DGRAM)
     loop = asyncio.get_running_loop()
     peer = _UdpPeer()
     udp, _ = await loop.create_datagram_endpoint(lambda: peer,
