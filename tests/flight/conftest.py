@@ -1,6 +1,5 @@
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import pytest
@@ -9,10 +8,6 @@ from avoidd.mission.items import MissionItem
 from avoidd.mission.wpl import read_wpl
 
 DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.waypoints"
-
-
-def with_mission(config, **changes):
-    return dataclasses.replace(config, mission=dataclasses.replace(config.mission, **changes))
 
 
 @pytest.fixture

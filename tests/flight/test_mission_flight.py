@@ -5,14 +5,16 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from conftest import with_mission
-
 from avoidd.config import default_config
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.items import MissionItem
 from avoidd.sim.harness import Pipe
 from avoidd.sim.in_memory import make_flight
+
+
+def with_mission(config, **changes):
+    return dataclasses.replace(config, mission=dataclasses.replace(config.mission, **changes))
 
 
 def test_demo_mission_flies_every_waypoint_in_order_and_lands(demo_items):

@@ -7,7 +7,7 @@ import asyncio
 import dataclasses
 
 import numpy as np
-from conftest import world_from_yaml
+from perception_rig import WALL_3M, world_from_yaml
 
 from avoidd.app import Daemon
 from avoidd.config import default_config
@@ -20,20 +20,11 @@ from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
 
-WALL = """
-name: wall
-home: {lat_deg: 45.0628, lon_deg: 7.6590, alt_m: 240.0}
-floor: true
-obstacles:
-  - {type: box, center_ned: [3.1, 0.0, -1.5], size_m: [0.2, 8.0, 3.0], yaw_deg: 0}
-"""
-
-
 
 def test_the_daemon_maps_the_simulated_camera_through_its_worker(tmp_path):
     port = free_port()
     sock_path = str(tmp_path / "camera.sock")
-    camera = CameraSetup(world_from_yaml(WALL, tmp_path), CameraModel(seed=3),
+    camera = CameraSetup(world_from_yaml(WALL_3M, tmp_path), CameraModel(seed=3),
                          camera_mount((0.10, 0.0, -0.10)), sock_path)
     config = default_config()
     config = dataclasses.replace(

@@ -7,7 +7,6 @@ import asyncio
 import dataclasses
 import logging
 import shutil
-import socket
 import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -15,7 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import world_from_yaml
+from perception_rig import WALL_3M, world_from_yaml
 
 from avoidd.app import Daemon
 from avoidd.cli import build_parser
@@ -36,16 +35,10 @@ from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
 
-WALL = """
-name: wall
-home: {lat_deg: 45.0628, lon_deg: 7.6590, alt_m: 240.0}
-floor: true
-obstacles:
-  - {type: box, center_ned: [3.1, 0.0, -1.5], size_m: [0.2, 8.0, 3.0], yaw_deg: 0}
-"""
 LAT, LON = 45.0628, 7.6590
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 MISSION = [  # take off to 1.5 m, then 1.5 m towards the wall: the camera moves while it maps
@@ -56,11 +49,6 @@ MISSION = [  # take off to 1.5 m, then 1.5 m towards the wall: the camera moves 
                 y=round(LON * 1e7), z=1.5),
 ]
 
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _sim_config(tmp: Path, port: int) -> Config:
@@ -83,9 +71,9 @@ def _with_daemon(tmp: Path, record_dir: Path,
                  body: Callable[[Daemon, GroundStation], Awaitable[Any]]) -> Any:
     """The simulator with its camera, a ground station and the recording daemon, over UDP
     as in flight; `body` runs while they do."""
-    port, gcs_port = _free_udp_port(), _free_udp_port()
+    port, gcs_port = free_port(), free_port()
     config = _sim_config(tmp, port)
-    camera = CameraSetup(world_from_yaml(WALL, tmp), CameraModel(seed=3),
+    camera = CameraSetup(world_from_yaml(WALL_3M, tmp), CameraModel(seed=3),
                          camera_mount((0.10, 0.0, -0.10)), config.camera.sim_socket)
 
     async def scenario() -> Any:
@@ -247,7 +235,7 @@ def test_replay_cli_replays_a_truncated_tlog_up_to_its_cut(copy_of, capsys):
 
 def test_record_refuses_a_folder_that_holds_a_recording(copy_of, tmp_path, capsys):
     config = tmp_path / "config.yaml"
-    config.write_text(f"link:\n  url: udpin:127.0.0.1:{_free_udp_port()}\n"
+    config.write_text(f"link:\n  url: udpin:127.0.0.1:{free_port()}\n"
                       "camera:\n  source: none\n")
     assert cli_main(["record", "--config", str(config), "--out", str(copy_of),
                      "--duration-s", "0.3"]) == 2

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import FRAME_S, Rig, world_from_yaml
+from perception_rig import FRAME_S, Rig, world_from_yaml
 
 from avoidd.geometry import camera_mount
 from avoidd.mapping.occupancy import Occupancy

@@ -14,6 +14,14 @@ from avoidd.sim.world import World, load_world
 from avoidd.sim.world_file import parse_world_text
 
 FRAME_S = 1 / 30
+# A wall whose near face is 3.0 m north of home, standing on the floor.
+WALL_3M = """
+name: wall
+home: {lat_deg: 45.0628, lon_deg: 7.6590, alt_m: 240.0}
+floor: true
+obstacles:
+  - {type: box, center_ned: [3.1, 0.0, -1.5], size_m: [0.2, 8.0, 3.0], yaw_deg: 0}
+"""
 
 
 def world_from_yaml(text: str, tmp_path: Path | None = None) -> World:
