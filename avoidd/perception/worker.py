@@ -62,7 +62,11 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     pending = PendingFrame(pipeline, config.perception.pose_tolerance_s)
     recorder = _open_recorder(record_dir) if source is not None else None
     try:
+        parent = os.getppid()
         while not stop.is_set():
+            if os.getppid() != parent:
+                log.warning("the daemon is gone: perception stops")
+                break
             frame = source.read(_READ_TIMEOUT_S) if source is not None else None
             if source is None:
                 time.sleep(_READ_TIMEOUT_S)

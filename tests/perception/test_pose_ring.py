@@ -43,3 +43,4 @@ def test_shared_with_a_spawned_process():
     assert parent.recv() == ([float(i) for i in range(10)], 12.5)
     proc.join(10)
     assert proc.exitcode == 0
+
