@@ -39,11 +39,11 @@ _RATE_EMA = 0.1
 
 @dataclass(frozen=True)
 class InsertStats:
-    """Cost of one `insert`: wall time, points inserted, leaves in the tree after it."""
+    """Cost of one `insert`: wall time and points inserted. (Counting leaves costs about
+    1 ms, so it is left to `num_leaves` when someone asks.)"""
 
     ms: float
     points: int
-    leaves: int
 
 
 class LocalMap:
@@ -90,8 +90,7 @@ class LocalMap:
         if len(pts):
             self._tree.insertPointCloud(pts, origin, maxrange=self.settings.max_range_m,
                                         lazy_eval=False, discretize=True)
-        leaves = self._tree.getNumLeafNodes()
-        return InsertStats((time.perf_counter() - start) * 1e3, len(pts), leaves)
+        return InsertStats((time.perf_counter() - start) * 1e3, len(pts))
 
     def _track_rate(self, now_s: float) -> None:
         if self._last_insert_s is not None and now_s > self._last_insert_s:

@@ -70,12 +70,12 @@ def test_non_finite_points_are_dropped():
     pts[1::7, 0] = np.inf
     stats = m.insert(pts, SENSOR, 0.0)
     assert stats.points == len(pts) - len(pts[::7]) - len(pts[1::7])
-    assert stats.leaves == m.num_leaves > 0 and stats.ms > 0
+    assert m.num_leaves > 0 and stats.ms > 0
     assert np.all(np.isfinite(m.occupied_centres()))
 
 
 def test_empty_frame_is_harmless():
     m = LocalMap()
     stats = m.insert(np.empty((0, 3)), SENSOR, 0.0)
-    assert (stats.points, stats.leaves) == (0, 0)
+    assert stats.points == 0 and m.num_leaves == 0
     assert m.state_at(SENSOR) == Occupancy.UNKNOWN
