@@ -137,6 +137,7 @@ def main() -> None:
     if waiting is not None:
         handle(waiting, busy_until)
 
+    slowest = sorted(range(len(times_ms)), key=times_ms.__getitem__)[-3:]
     times = sorted(times_ms)
     median = statistics.median(times)
     p95 = times[int(0.95 * (len(times) - 1))]
@@ -157,6 +158,7 @@ def main() -> None:
           f"{statistics.median(baseline_ms):.1f} ms, spurious {100 * base_spurious:.2f} %; "
           f"ours is {statistics.median(baseline_ms) / median:.1f}x faster")
     print(f"map: {leaves} leaves (max {max_leaves}), {memory_mb:.2f} MB")
+    print("slowest frames: " + ", ".join(f"#{i} {times_ms[i]:.0f} ms" for i in slowest))
     print(json.dumps({
         "frames": frames,
         "median_ms": round(median, 2),
