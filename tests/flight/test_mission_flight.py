@@ -13,6 +13,15 @@ from avoidd.sim.harness import Pipe
 from avoidd.sim.in_memory import make_flight
 
 
+def _flying_past_item_2(items, config=None):
+    """A flight of `items` that has just reached item 2 (the first waypoint)."""
+    f = make_flight(config=config)
+    f.upload(items)
+    f.start()
+    assert f.harness.run_until(lambda: "avoidd: item 2 reached" in f.texts(), 120)
+    return f
+
+
 def with_mission(config, **changes):
     return dataclasses.replace(config, mission=dataclasses.replace(config.mission, **changes))
 
@@ -116,11 +125,8 @@ def test_command_retry_after_dropped_ack(demo_items):
 
 
 def test_pilot_override_stops_setpoints_and_guided_resumes(demo_items):
-    f = make_flight()
-    f.upload(demo_items)
-    f.start()
+    f = _flying_past_item_2(demo_items)
     h = f.harness
-    assert h.run_until(lambda: "avoidd: item 2 reached" in f.texts(), 120)
     h.run_for(1.0)
     f.gcs.set_mode(CopterMode.LOITER, h.now)
     assert h.run_until(lambda: f.sim.truth.mode == CopterMode.LOITER, 2)
@@ -138,11 +144,7 @@ def test_pilot_override_stops_setpoints_and_guided_resumes(demo_items):
 
 
 def test_mission_reuploaded_mid_flight_is_flown(demo_items):
-    f = make_flight(config=with_mission(default_config(), refresh_interval_s=2.0))
-    f.upload(demo_items)
-    f.start()
-    h = f.harness
-    assert h.run_until(lambda: "avoidd: item 2 reached" in f.texts(), 120)
+    f = _flying_past_item_2(demo_items, with_mission(default_config(), refresh_interval_s=2.0))
     moved = dataclasses.replace(demo_items[5], x=demo_items[5].x - 450)  # ~5 m further south
     changed = demo_items[:5] + [moved] + demo_items[6:]
     f.upload(changed)
@@ -164,11 +166,8 @@ def test_start_on_auto_switches_to_guided(demo_items):
 
 
 def test_shutdown_leaves_vehicle_holding(demo_items):
-    f = make_flight()
-    f.upload(demo_items)
-    f.start()
+    f = _flying_past_item_2(demo_items)
     h = f.harness
-    assert h.run_until(lambda: "avoidd: item 2 reached" in f.texts(), 120)
     h.run_for(1.5)
     f.sim.receive(f.channel, f.companion.stop(h.now), h.now)
     h.detach(f.companion)
