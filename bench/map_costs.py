@@ -1,10 +1,14 @@
-"""Timings of the local map for the report, not a test.
+"""What the local map costs: insert, recenter, snapshot, fcl rebuild and queries, on the
+synthetic scenes of the map tests (a person walking past a hovering sensor; a flight down a
+corridor of pillars at 5 m/s, with --long for 500 m).
 
-Run: .venv/bin/python tests/mapping/bench_map.py
+Run: .venv/bin/python bench/map_costs.py [--long]
+The last line is one JSON object.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -12,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import octomap
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mapping"))
 from map_scenes import FLOOR, Box, frame, walking_person, wall_x  # noqa: E402
 
 from avoidd.mapping.local_map import LocalMap  # noqa: E402
@@ -37,13 +41,17 @@ def ms(f, n: int = 1) -> float:
     return (time.perf_counter() - start) / n * 1e3
 
 
-def stats(name: str, xs) -> None:
+FIGURES: dict[str, float] = {}
+
+
+def stats(name: str, xs) -> tuple[float, float]:
     xs = np.asarray(xs)
-    print(f"{name}: median {np.median(xs):.2f} p95 {np.percentile(xs, 95):.2f} "
-          f"max {xs.max():.2f} (n={len(xs)})")
+    median, p95 = float(np.median(xs)), float(np.percentile(xs, 95))
+    print(f"{name}: median {median:.2f} p95 {p95:.2f} max {xs.max():.2f} (n={len(xs)})")
+    return median, p95
 
 
-def snapshot_costs(m: LocalMap, label: str) -> None:
+def snapshot_costs(m: LocalMap, label: str, key: str) -> None:
     print(f"-- {label}: {m.num_leaves} leaves, {m.memory_bytes / 1e6:.2f} MB")
     t = m.tree
     write = ms(t.write, 5)
@@ -51,6 +59,9 @@ def snapshot_costs(m: LocalMap, label: str) -> None:
     total = ms(lambda: m.snapshot(0.0), 5)
     print(f"   write {write:.2f}  read {read:.2f}  snapshot total {total:.2f} ms")
     s = m.snapshot(0.0)
+    FIGURES[f"{key}_leaves"] = m.num_leaves
+    FIGURES[f"{key}_snapshot_ms"] = round(total, 2)
+    FIGURES[f"{key}_fcl_rebuild_ms"] = round(ms(lambda: fcl_octree(s), 5), 2)
     print(f"   snapshot leaves {s.num_leaves}, {len(s.binary) / 1e3:.0f} kB; "
           f"readBinary {ms(lambda: octree_from_snapshot(s), 5):.2f} ms; "
           f"fcl rebuild {ms(lambda: fcl_octree(s), 5):.2f} ms")
@@ -70,7 +81,8 @@ def hover_person() -> LocalMap:
         ins.append(s.ms)
         pts.append(s.points)
     print(f"hovering, person walking, {np.median(pts):.0f} points per frame")
-    stats("  insert ms", ins)
+    median, p95 = stats("  insert ms", ins)
+    FIGURES.update(hover_insert_median_ms=round(median, 2), hover_insert_p95_ms=round(p95, 2))
     return m
 
 
@@ -86,7 +98,12 @@ def flight(step_m: float, dist_m: float) -> LocalMap:
         rec.append((time.perf_counter() - start) * 1e3)
         leaves.append(ins and m.num_leaves)
     print(f"flight {dist_m:.0f} m at {step_m * 30:.1f} m/s (30 Hz)")
-    stats("  insert ms", ins)
+    median, p95 = stats("  insert ms", ins)
+    key = f"flight_{dist_m:.0f}m"
+    FIGURES.update({f"{key}_insert_median_ms": round(median, 2),
+                    f"{key}_insert_p95_ms": round(p95, 2),
+                    f"{key}_max_leaves": max(leaves),
+                    f"{key}_memory_mb": round(m.memory_bytes / 1e6, 3)})
     stats("  recenter ms (all calls)", rec)
     moved = [r for r in rec if r > 0.3]
     if moved:
@@ -102,22 +119,26 @@ def queries(m: LocalMap) -> None:
     o = np.array([0.0, 0.0, -1.0])
     for name, c in [("free", o + [1.5, 0, 0]), ("occupied", o + [4.1, 0, 0]),
                     ("unknown", o + [4.7, 0, 0])]:
-        print(f"  state_of_box {name}: {ms(lambda c=c: m.state_of_box(c, drone), 2000) * 1e3:.1f}"
+        box_us = ms(lambda c=c: m.state_of_box(c, drone), 2000) * 1e3
+        print(f"  state_of_box {name}: {box_us:.1f}"
               f" us, state_at {ms(lambda c=c: m.state_at(c), 2000) * 1e3:.1f} us")
+        FIGURES[f"state_of_box_{name}_us"] = round(box_us, 1)
     tree = fcl_octree(m.snapshot(0.0))
     checker = FclBoxChecker(tree, drone)
     for name, c in [("free", o + [1.5, 0, 0]), ("occupied", o + [4.1, 0, 0])]:
         reuse = ms(lambda c=c: checker.collides(c), 2000) * 1e3
         fresh = ms(lambda c=c: fcl_box_collides(tree, c, drone), 2000) * 1e3
         print(f"  fcl {name}: checker {reuse:.1f} us, fcl_box_collides {fresh:.1f} us")
+        FIGURES[f"fcl_box_{name}_us"] = round(reuse, 1)
     print(f"  occupied_centres(): {ms(m.occupied_centres, 3):.1f} ms")
 
 
 if __name__ == "__main__":
     hovered = hover_person()
     queries(hovered)
-    snapshot_costs(hovered, "hover map")
-    snapshot_costs(flight(1 / 6, 8.0), "after 8 m at 5 m/s")
-    snapshot_costs(flight(1 / 6, 60.0), "after 60 m at 5 m/s")
+    snapshot_costs(hovered, "hover map", "hover")
+    snapshot_costs(flight(1 / 6, 8.0), "after 8 m at 5 m/s", "flight_8m")
+    snapshot_costs(flight(1 / 6, 60.0), "after 60 m at 5 m/s", "flight_60m")
     if "--long" in sys.argv:
-        snapshot_costs(flight(1 / 6, 500.0), "after 500 m at 5 m/s")
+        snapshot_costs(flight(1 / 6, 500.0), "after 500 m at 5 m/s", "flight_500m")
+    print(json.dumps(FIGURES))
