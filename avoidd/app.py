@@ -125,7 +125,7 @@ class Daemon:
                 log.info("perception: %d frames, %d mapped, %d without pose, %d empty, "
                          "last %.1f ms, map %d leaves", st["frames"], st["inserted"],
                          st["dropped_no_pose"], st["empty"], st["last_total_ms"],
-                         report.snapshot.num_leaves)
+                         report.map.num_leaves)
             await self.clock.sleep(period)
 
     async def _watchdog_loop(self) -> None:

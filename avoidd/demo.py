@@ -224,7 +224,7 @@ def main(args: argparse.Namespace) -> int:
         st = flight.perception.stats
         print(f"perception: {st['frames']} frames, {st['inserted']} mapped, "
               f"{st['dropped_no_pose']} without a pose, map "
-              f"{flight.perception.snapshot.num_leaves} leaves")
+              f"{flight.perception.map.num_leaves} leaves")
     print(f"track: {flight.track_path}\nplot:  {png}")
     return 0
 

@@ -26,7 +26,7 @@ from avoidd.mapping.keys import box_key_range, depth_for_cell
 from avoidd.mapping.leaves import occupied_centres
 from avoidd.mapping.occupancy import Occupancy
 from avoidd.mapping.settings import MapSettings
-from avoidd.mapping.snapshot import MapSnapshot
+from avoidd.mapping.snapshot import MapExport, MapSnapshot
 from avoidd.mapping.window import delete_outside
 
 # Window cells are deleted whole: 1.6 m cubes at 0.1 m resolution.
@@ -186,10 +186,12 @@ class LocalMap:
         lo, hi = self._center - self._half_window, self._center + self._half_window
         return tuple(map(float, lo)), tuple(map(float, hi))
 
+    def export(self, now_s: float) -> MapExport:
+        """The tree with its probabilities, cheap to take; see MapExport."""
+        return MapExport(self._tree.write(), self.settings.resolution_m, now_s,
+                         self.num_leaves, self.bbox)
+
     def snapshot(self, now_s: float) -> MapSnapshot:
         """A `writeBinary()` image for the planner, written from a copy of the tree so the
         live probabilities survive (see the module docstring)."""
-        copy = octomap.OcTree.read(self._tree.write())
-        binary = copy.writeBinary()
-        return MapSnapshot(binary=binary, resolution_m=self.settings.resolution_m, t_s=now_s,
-                           num_leaves=copy.getNumLeafNodes(), bbox=self.bbox)
+        return self.export(now_s).snapshot()

@@ -32,6 +32,25 @@ class MapSnapshot:
     bbox: tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
+@dataclass(frozen=True)
+class MapExport:
+    """The live tree with its probabilities (`OcTree.write()`), taken in a few ms: the
+    perception process ships this, and whoever plans turns it into a MapSnapshot in its own
+    process, so the map's 15-35 ms `writeBinary` never stalls the camera loop."""
+
+    data: bytes
+    resolution_m: float
+    t_s: float
+    num_leaves: int
+    bbox: tuple[tuple[float, float, float], tuple[float, float, float]]
+
+    def snapshot(self) -> MapSnapshot:
+        """The `writeBinary()` image, written from a copy so no live state is touched."""
+        copy = octomap.OcTree.read(self.data)
+        return MapSnapshot(binary=copy.writeBinary(), resolution_m=self.resolution_m,
+                           t_s=self.t_s, num_leaves=copy.getNumLeafNodes(), bbox=self.bbox)
+
+
 def data_stream(binary: bytes) -> bytes:
     """The node stream of a `writeBinary()` file: everything after the `data` header line."""
     at = binary.find(_DATA_MARKER)

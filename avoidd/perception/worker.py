@@ -10,6 +10,7 @@ read is also written there, the frame half of the recording.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import multiprocessing as mp
 import os
@@ -22,7 +23,7 @@ import cv2
 
 from avoidd.clock import Clock
 from avoidd.config import Config
-from avoidd.mapping.snapshot import MapSnapshot
+from avoidd.mapping.snapshot import MapExport, MapSnapshot
 from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.settings import filter_settings, map_settings, mount
@@ -37,12 +38,17 @@ _READ_TIMEOUT_S = 0.05
 
 @dataclass(frozen=True)
 class PerceptionReport:
-    """What the worker tells the daemon, `snapshot_rate_hz` times a second."""
+    """What the worker tells the daemon, `snapshot_rate_hz` times a second. The map goes as
+    a cheap export; `snapshot` converts it (15-35 ms): call it where that may block."""
 
     t_s: float
     stats: dict
     source: dict
-    snapshot: MapSnapshot
+    map: MapExport
+
+    @functools.cached_property
+    def snapshot(self) -> MapSnapshot:
+        return self.map.snapshot()
 
 
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
@@ -117,7 +123,7 @@ def _report(reports: mp.Queue, pipeline: PerceptionPipeline, source, now: float)
         now,
         {k: v for k, v in asdict(stats).items() if k != "total_ms"},
         asdict(source.stats) if source is not None else {},
-        pipeline.map.snapshot(now),
+        pipeline.map.export(now),
     )
     # The daemon reads only the newest; a full queue means it is behind, so drop this one.
     with contextlib.suppress(queue.Full):

@@ -56,3 +56,11 @@ def test_same_frames_give_byte_identical_maps():
     a, b = build(), build()
     assert a.tree.write() == b.tree.write()
     assert a.snapshot(1.0).binary == b.snapshot(1.0).binary
+
+
+def test_an_export_converts_to_the_same_snapshot_and_leaves_the_live_map_alone(mapped):
+    before = mapped.tree.write()
+    export = mapped.export(3.0)
+    assert mapped.tree.write() == before
+    assert export.snapshot().binary == mapped.snapshot(3.0).binary
+    assert export.num_leaves == mapped.num_leaves
