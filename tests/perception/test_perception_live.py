@@ -61,4 +61,5 @@ def test_the_daemon_maps_the_simulated_camera_through_its_worker(tmp_path):
     centres = snapshot_occupied_centres(report.snapshot)
     assert len(centres) > 100
     ahead = centres[np.abs(centres[:, 1]) < 1.0]
-    assert np.all(np.abs(ahead[:, 0] - 3.0) <= 0.15), np.unique(ahead[:, 0])
+    # Voxel centres sit on the 0.1 m grid; 0.15 admits one voxel either side of the face.
+    assert np.all(np.abs(ahead[:, 0] - 3.0) <= 0.15 + 1e-6), np.unique(ahead[:, 0])

@@ -166,7 +166,8 @@ def test_a_recorded_flight_replays_to_the_same_map_every_time(flight):
     count, centres = _occupied(first.snapshot)
     wall = centres[(np.abs(centres[:, 1]) < 1.0) & (centres[:, 2] < -0.3)]  # above the floor
     assert len(wall) > 100
-    assert np.all(np.abs(wall[:, 0] - 3.0) <= 0.15), np.unique(wall[:, 0])
+    # Voxel centres sit on the 0.1 m grid; 0.15 admits one voxel either side of the face.
+    assert np.all(np.abs(wall[:, 0] - 3.0) <= 0.15 + 1e-6), np.unique(wall[:, 0])
     live_count, _ = _occupied(flight.live.snapshot)
     assert abs(count - live_count) <= 0.1 * live_count, (count, live_count)
 
