@@ -9,11 +9,3 @@ class AvoiddError(Exception):
 
 class LinkError(AvoiddError):
     """The MAVLink link could not be opened or broke."""
-
-
-class CommandFailed(AvoiddError):
-    """An autopilot command was refused or never acknowledged."""
-
-
-class MissionError(AvoiddError):
-    """A mission could not be downloaded or one of its items is unusable."""

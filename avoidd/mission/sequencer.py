@@ -307,11 +307,11 @@ class MissionSequencer:
             leg = self._leg = _Leg(goal)
         if leg.follower is None:
             if now < self._retry_plan_s:
-                self._hold(here, state, now)
+                self._hold(here, now)
                 return False
             result = self.planner.plan(here, goal, None, now + _PLAN_BUDGET_S)
             if isinstance(result, PlanningFailure):
-                self._on_planning_failure(result, here, state, now)
+                self._on_planning_failure(result, here, now)
                 return False
             yaw = state.attitude.value.yaw_rad if state.attitude else None
             limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2)
@@ -327,14 +327,13 @@ class MissionSequencer:
                 return False
         return now - leg.reached_s >= hold_s
 
-    def _on_planning_failure(self, failure: PlanningFailure, here: NED, state: VehicleState,
-                             now: float) -> None:
+    def _on_planning_failure(self, failure: PlanningFailure, here: NED, now: float) -> None:
         """Every planner failure means the same: hold here, tell the pilot, retry soon."""
-        self._hold(here, state, now)
+        self._hold(here, now)
         self._retry_plan_s = now + _REPLAN_RETRY_S
         self.port.statustext(f"no path ({failure.kind}): holding", WARNING)
 
-    def _hold(self, here: NED, state: VehicleState, now: float) -> None:
+    def _hold(self, here: NED, now: float) -> None:
         hold_at = self.last_setpoint.position_ned if self.last_setpoint else here
         self._send(Setpoint(hold_at), now)
 

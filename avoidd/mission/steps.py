@@ -32,7 +32,8 @@ class Takeoff:
 @dataclass(frozen=True)
 class Waypoint:
     seq: int
-    position: NED  # north/east None-free; a (0, 0) lat/lon item keeps the current position
+    position: NED  # north/east are NaN when keep_horizontal: a (0, 0) lat/lon item flies
+    # to its altitude where the vehicle is
     hold_s: float
     keep_horizontal: bool = False
 
