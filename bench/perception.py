@@ -34,7 +34,6 @@ from avoidd.perception.pipeline import PerceptionPipeline  # noqa: E402
 from avoidd.perception.pose_ring import PoseSample  # noqa: E402
 from avoidd.perception.settings import filter_settings, map_settings, mount  # noqa: E402
 from avoidd.sensing.baseline_open3d import open3d_baseline  # noqa: E402
-from avoidd.sensing.filters import process  # noqa: E402
 from avoidd.sensing.frame import DepthFrame, Intrinsics  # noqa: E402
 from avoidd.sim.depth_camera import CameraModel, render  # noqa: E402
 from avoidd.sim.world import load_world  # noqa: E402
@@ -95,10 +94,8 @@ def main() -> None:
         cost = time.perf_counter() - started
         times_ms.append(cost * 1000.0)
         if outcome.status == "inserted":
-            # The obstacle voxels this frame put in (the same filter call, untimed here).
-            body = pipeline.poses.at(frame.t_s)
-            result = process(frame, body.compose(pipeline.mount), body, pipeline.filters)
-            d = world.distance_to_surface(result.points_world, frame.t_s)
+            # The obstacle voxels this frame put in, scored against the true world (untimed).
+            d = world.distance_to_surface(pipeline.last_result.points_world, frame.t_s)
             spurious += int(np.count_nonzero(d > 0.3))
             inserted += len(d)
         max_leaves = max(max_leaves, pipeline.map.num_leaves)

@@ -15,7 +15,7 @@ from avoidd.geometry import Pose
 from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.settings import MapSettings
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.sensing.filters import FilterSettings, process
+from avoidd.sensing.filters import FilterResult, FilterSettings, process
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.pose_history import PoseHistory
 
@@ -53,6 +53,7 @@ class PerceptionPipeline:
         self.poses = PoseHistory()
         self.map = LocalMap(map_settings)
         self.stats = PerceptionStats()
+        self.last_result: FilterResult | None = None  # the last placed frame's filter output
         self._keep_timings = keep_timings
 
     def add_pose(self, sample: PoseSample) -> None:
@@ -67,7 +68,7 @@ class PerceptionPipeline:
             self.stats.dropped_no_pose += 1
             return FrameOutcome("no_pose")
         camera_to_world = body_to_world.compose(self.mount)
-        result = process(frame, camera_to_world, body_to_world, self.filters)
+        result = self.last_result = process(frame, camera_to_world, body_to_world, self.filters)
         started = time.perf_counter()
         self.map.recenter(np.asarray(body_to_world.translation))
         rays = result.rays_world
