@@ -28,6 +28,7 @@ class TimeSync:
         self._samples: deque[SyncSample] = deque(maxlen=_WINDOW)
         self._pending: set[int] = set()
         self._fallback: float | None = None
+        self._last_boot_ms: int | None = None
 
     def request(self, now: float) -> tuple[int, int]:
         """(tc1, ts1) for a TIMESYNC request sent at `now`."""
@@ -51,7 +52,13 @@ class TimeSync:
         return True
 
     def observe(self, time_boot_ms: int, now: float) -> None:
-        """Feed any stamped message, for the fallback estimate."""
+        """Feed any stamped message, for the fallback estimate. A boot clock that runs
+        backwards means the autopilot rebooted: every estimate so far is void."""
+        if self._last_boot_ms is not None and time_boot_ms + 1000 < self._last_boot_ms:
+            self._samples.clear()
+            self._pending.clear()
+            self._fallback = None
+        self._last_boot_ms = time_boot_ms
         candidate = now - time_boot_ms / 1000.0
         if self._fallback is None or candidate < self._fallback:
             self._fallback = candidate

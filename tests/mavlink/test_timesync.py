@@ -31,3 +31,14 @@ def test_fallback_from_message_timestamps_before_any_reply():
     ts.observe(time_boot_ms=6000, now=106.01)  # less delayed: a tighter bound
     assert ts.offset_s == pytest.approx(100.01)
     assert not ts.synced
+
+
+def test_an_autopilot_reboot_voids_the_old_offset():
+    ts = TimeSync()
+    _, ts1 = ts.request(now=100.0)
+    ts.on_reply(int(90.0e9), ts1, now=100.02)  # booted at our t = 10 s
+    ts.observe(time_boot_ms=90_500, now=100.5)
+    assert ts.offset_s == pytest.approx(10.01, abs=1e-6)
+    ts.observe(time_boot_ms=2_000, now=200.0)  # rebooted at our t = 198 s
+    assert not ts.synced
+    assert ts.offset_s == pytest.approx(198.0)
