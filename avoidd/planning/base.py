@@ -1,22 +1,42 @@
-"""The planner interface: start, goal, map snapshot, deadline -> a path or a named failure.
+"""The planner interface: start, goal, collision world, time budget -> a path or a named failure.
 
 Failures are types, so turning them into vehicle behaviour (hold, retry, tell the pilot)
-happens in exactly one place, the sequencer, whatever planner produced them.
+happens in exactly one place, the sequencer, whatever planner produced them. Planning is
+anytime: `plan` returns the first safe path fast, `refine` may shorten it afterwards, so a
+replan never waits for an optimiser.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from avoidd.planning.collision import CollisionWorld
 
 NED = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class Path:
-    """Waypoints in local NED metres, start first; straight segments between them."""
+    """Waypoints in local NED metres, start first; straight segments between them.
+
+    `source` names the stage that produced it (straight, rrt_connect, informed_rrt_star...);
+    `goal` is where it ends, which differs from the requested goal when the goal was repaired
+    (inside an obstacle) or cut to an intermediate goal (beyond the state box)."""
 
     points: tuple[NED, ...]
+    source: str = ""
+    compute_ms: float = 0.0
+
+    @property
+    def length_m(self) -> float:
+        return sum(math.dist(a, b) for a, b in zip(self.points, self.points[1:]))
+
+    @property
+    def goal(self) -> NED:
+        return self.points[-1]
 
 
 @dataclass(frozen=True)
@@ -34,7 +54,12 @@ PLANNER_TIMED_OUT = "PlannerTimedOut"
 class Planner(Protocol):
     name: str
 
-    def plan(self, start: NED, goal: NED, world: object | None,
-             deadline_s: float) -> Path | PlanningFailure:
-        """Plan from `start` to `goal` against the map snapshot `world` before `deadline_s`."""
+    def plan(self, start: NED, goal: NED, world: CollisionWorld | None,
+             budget_s: float) -> Path | PlanningFailure:
+        """A safe path from `start` to `goal` in `world` within `budget_s` of wall time."""
+        ...
+
+    def refine(self, path: Path, world: CollisionWorld | None,
+               budget_s: float) -> Path | None:
+        """A shorter safe path with the same ends, or None when none was found in time."""
         ...

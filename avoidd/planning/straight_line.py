@@ -1,4 +1,4 @@
-"""The straight-line planner: the path with no map, used until perception is in the loop."""
+"""The straight-line planner: the path with no map, for flights without a camera in tests."""
 
 from __future__ import annotations
 
@@ -9,5 +9,8 @@ class StraightLinePlanner:
     name = "straight_line"
 
     def plan(self, start: NED, goal: NED, world: object | None,
-             deadline_s: float) -> Path | PlanningFailure:
-        return Path((start, goal))
+             budget_s: float) -> Path | PlanningFailure:
+        return Path((start, goal), source="straight")
+
+    def refine(self, path: Path, world: object | None, budget_s: float) -> Path | None:
+        return None
