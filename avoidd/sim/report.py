@@ -40,7 +40,7 @@ def summarize(track: Sequence[TrackSample], waypoints_ned: Sequence[Ned]) -> Fli
     - waypoint misses: closest approach to each waypoint, in mission order (see
       `_ordered_misses`); infinite for an empty track.
     """
-    pos = _positions(track)
+    pos = track_positions(track)
     wps = np.asarray(waypoints_ned, dtype=float).reshape(-1, 3)
     landed = np.array([s.landed for s in track], dtype=bool)
 
@@ -102,7 +102,7 @@ def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    pos = _positions(track)
+    pos = track_positions(track)
     wps = np.asarray(waypoints_ned, dtype=float).reshape(-1, 3)
     t = np.array([s.t_s for s in track], dtype=float)
     vel = np.array([(s.vn_m_s, s.ve_m_s, s.vd_m_s) for s in track], dtype=float).reshape(-1, 3)
@@ -126,7 +126,7 @@ def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
     if len(wps):
         top.plot(wps[:, 1], wps[:, 0], "--", color="0.45", lw=1.5, label="planned")
         top.plot(wps[:, 1], wps[:, 0], "o", color="tab:orange", ms=7, zorder=3, label="waypoints")
-        for (n, e), numbers in _label_groups(wps):
+        for (n, e), numbers in label_groups(wps):
             top.annotate(",".join(map(str, numbers)), (e, n), xytext=(6, 6),
                          textcoords="offset points", fontsize=11, fontweight="bold",
                          color="tab:orange")
@@ -204,7 +204,7 @@ def _plot_map(ax, view: MapView, pos: np.ndarray) -> None:
 _LabelGroup = tuple[tuple[float, float], list[int]]
 
 
-def _label_groups(wps: np.ndarray, radius_m: float = 0.5) -> list[_LabelGroup]:
+def label_groups(wps: np.ndarray, radius_m: float = 0.5) -> list[_LabelGroup]:
     """Waypoint numbers grouped by horizontal position, so stacked ones get one label "0,1,5"."""
     groups: list[_LabelGroup] = []
     for i, (n, e, _) in enumerate(wps):
@@ -217,7 +217,8 @@ def _label_groups(wps: np.ndarray, radius_m: float = 0.5) -> list[_LabelGroup]:
     return groups
 
 
-def _positions(track: Sequence[TrackSample]) -> np.ndarray:
+def track_positions(track: Sequence[TrackSample]) -> np.ndarray:
+    """(N, 3) NED positions of a track, for the plots and summaries that share them."""
     return np.array([(s.north_m, s.east_m, s.down_m) for s in track], dtype=float).reshape(-1, 3)
 
 
