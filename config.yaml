@@ -55,6 +55,19 @@ guidance:
   max_accel_m_s2: 2.0
   # Metres: take-off is complete within this distance of the target altitude, 0.05..5.
   takeoff_alt_tolerance_m: 0.3
+  # How setpoints follow the path: smooth (the planned path as one time-parameterised
+  # trajectory with speed, acceleration and corner limits, position + velocity targets) or
+  # thesis (the thesis's method, for comparison: one waypoint at a time as a position target,
+  # the next once within thesis_accept_m, map updates at 2 Hz).
+  mode: "smooth"
+  # Limit on the commanded yaw rate in degrees per second, 5..360. The vehicle yaws along
+  # its path so the forward-looking camera sees where it goes.
+  yaw_rate_deg_s: 90.0
+  # Metres: the position target runs at most this far ahead of the vehicle, 0.2..10, so a
+  # target left behind by a dead daemon is never far from where the vehicle can stop.
+  max_lead_m: 2.0
+  # Metres: in thesis mode the next path waypoint is sent within this distance, 0.05..2.
+  thesis_accept_m: 0.15
 
 camera:
   # Where depth frames come from: sim (the simulator's camera socket), v4l2 (the depth node
@@ -131,6 +144,12 @@ perception:
   ground_clearance_m: 0.15
   # Seconds: a frame with no vehicle pose this close in time is dropped, 0.005..0.5.
   pose_tolerance_s: 0.05
+  # Metres, 0..10: large patches of pixels with no depth at all (open space beyond the
+  # camera's reach, mostly sky) prove this much space along their rays empty. Without it the
+  # space at the vehicle's own altitude ahead is never seen in open country. A black,
+  # glossy or textureless surface also returns no depth: lower this, or set 0, where such
+  # surfaces are near the flight path.
+  no_return_free_m: 3.5
 
 map:
   # Voxel size of the OctoMap in metres, 0.02..1 (the thesis used 0.1).
@@ -155,12 +174,56 @@ map:
   # Seconds after which voxels of an obstacle that moved away, and that new rays show free,
   # are gone, 0.1..10.
   dynamic_clear_s: 1.0
-  # Map snapshots per second handed to the planner, 0.5..30.
-  snapshot_rate_hz: 5.0
+  # Map snapshots per second handed to the planner, 0.5..30. Each one re-checks the path.
+  snapshot_rate_hz: 10.0
 
 planning:
-  # Path planner: straight_line (more planners come later).
-  planner: "straight_line"
+  # Path planner (OMPL): informed_rrt_star, rrt_connect, aorrtc or bit_star; straight_line
+  # ignores the map (tests only). Every planner first tries the straight line, then finds a
+  # fast safe path with RRT-Connect, then shortens it with the chosen planner.
+  planner: "informed_rrt_star"
+  # Metres: the longest motion the planner adds to its tree, 0.2..50 (the thesis: 4).
+  range_m: 4.0
+  # Informed-RRT* rewiring radius factor, 1..10 (the thesis: 1.5).
+  rewire_factor: 1.5
+  # The drone as a box, real size plus margin, in metres (the thesis: 0.8 x 0.8 x 0.5):
+  # length 0.1..5,
+  box_x_m: 0.8
+  # width 0.1..5,
+  box_y_m: 0.8
+  # and height 0.05..5.
+  box_z_m: 0.5
+  # Metres of the box on each side that are margin, 0..1: the airframe is the box less
+  # twice this, and a flight's clearance is measured from the airframe.
+  margin_m: 0.1
+  # The planning state space, a box around the vehicle and its goal, in metres (the thesis:
+  # 20 x 20 x 4): length 2..200,
+  state_box_x_m: 20.0
+  # width 2..200,
+  state_box_y_m: 20.0
+  # and height 1..100.
+  state_box_z_m: 4.0
+  # Metres above home: paths stay above this, 0..1000,
+  min_altitude_m: 0.8
+  # and below this, 0.5..1000.
+  max_altitude_m: 30.0
+  # Metres: paths stay within this distance of home, 0..100000; 0 = no fence.
+  fence_radius_m: 0.0
+  # Metres: a start or goal inside an obstacle moves to the nearest free state within this
+  # distance, 0..10 (the thesis's fixInvalidInputStates).
+  repair_radius_m: 1.5
+  # Seconds for the first safe path, 0.005..10.
+  feasible_budget_s: 0.08
+  # Seconds then spent shortening it, 0..10; the better path replaces the first in flight.
+  refine_budget_s: 0.25
+  # Seconds of Informed-RRT* per plan in thesis mode, 0.05..30.
+  thesis_solve_s: 1.0
+  # Metres of the path ahead re-checked on every map update, 1..200.
+  lookahead_m: 12.0
+  # Metres off the path at which the vehicle replans from where it is, 0.2..20.
+  stray_m: 1.0
+  # Seconds: after a failed plan the vehicle holds and retries after this, 0.1..60.
+  retry_s: 1.0
 
 logging:
   # Least severe level logged to stderr (the journal under systemd):

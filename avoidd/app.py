@@ -22,6 +22,7 @@ from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import Config
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
+from avoidd.planning.process import PlannerProcess
 from avoidd.sensing.recording import BackgroundTlogWriter
 from avoidd.systemd_notify import Notifier
 
@@ -50,8 +51,15 @@ class Daemon:
         self.perception = (None if config.camera.source == "none"
                            else PerceptionProcess(config, self.clock,
                                                   config.logging.level.upper(), record_dir))
+        self.planner = None
+        if config.planning.planner != "straight_line":
+            if self.perception is None:
+                log.warning("camera.source is none: with no map the %s planner finds no "
+                            "path, and the vehicle holds", config.planning.planner)
+            self.planner = PlannerProcess(config, self.clock, config.logging.level.upper())
         self.companion = Companion(config, self.clock.now(),
-                                   self.perception.ring if self.perception else None)
+                                   self.perception.ring if self.perception else None,
+                                   self.planner)
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
 
@@ -59,6 +67,8 @@ class Daemon:
         await self.link.open()
         if self.perception is not None:
             self.perception.start()
+        if self.planner is not None:
+            self.planner.start()
         log.info("avoidd running on %s", self.link.url)
         self.notifier.status(f"waiting for the autopilot on {self.link.url}")
         try:
@@ -80,6 +90,8 @@ class Daemon:
             await self.link.close()
             if self.perception is not None:
                 self.perception.stop()
+            if self.planner is not None:
+                self.planner.stop()
             if self.recorder is not None:
                 self.recorder.close()
             log.info("avoidd stopped")
@@ -112,13 +124,16 @@ class Daemon:
             await self.clock.sleep(self.companion.next_deadline() - self.clock.now())
 
     async def _perception_loop(self) -> None:
-        """Take the perception worker's newest report; log how it is doing now and then."""
+        """Hand the perception worker's newest map to the planner; log how perception is
+        doing now and then."""
         assert self.perception is not None
-        period = 1.0 / self.config.map.snapshot_rate_hz
+        period = 0.5 / self.config.map.snapshot_rate_hz
         next_log = self.clock.now()
         while True:
             report = self.perception.poll()
             now = self.clock.now()
+            if report is not None and self.planner is not None:
+                self.planner.submit_map(report.map, now)
             if report is not None and now >= next_log:
                 next_log = now + _PERCEPTION_LOG_S
                 st = report.stats

@@ -22,7 +22,8 @@ from avoidd.mavlink.session import (
 )
 from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.planning.registry import make_planner
+from avoidd.planning.from_config import make_replanner
+from avoidd.planning.service import InlinePlanning, PlanningPort
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,11 @@ def sequencer_settings(config: Config) -> SequencerSettings:
         max_speed_m_s=g.max_speed_m_s,
         max_accel_m_s2=g.max_accel_m_s2,
         takeoff_alt_tolerance_m=g.takeoff_alt_tolerance_m,
+        mode=g.mode,
+        yaw_rate_deg_s=g.yaw_rate_deg_s,
+        max_lead_m=g.max_lead_m,
+        thesis_accept_m=g.thesis_accept_m,
+        retry_s=config.planning.retry_s,
     )
 
 
@@ -66,11 +72,15 @@ class PoseSink(Protocol):
 
 
 class Companion:
-    def __init__(self, config: Config, now: float, poses: PoseSink | None = None) -> None:
+    def __init__(self, config: Config, now: float, poses: PoseSink | None = None,
+                 planning: PlanningPort | None = None) -> None:
+        """`planning`: where paths come from; inline (in this process) unless given, which
+        suits tests and the in-memory simulator; the daemon passes its planner process."""
         self.config = config
         self.session = CompanionSession(session_settings(config), now)
-        self.sequencer = MissionSequencer(
-            sequencer_settings(config), make_planner(config.planning.planner), self.session)
+        self.planning = planning or InlinePlanning(make_replanner(config))
+        self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
+                                          self.session)
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
         self._next_tick_s = now
         self.last_tick_s: float | None = None
@@ -105,8 +115,9 @@ class Companion:
                                     att.pitch_rad, att.yaw_rad))
 
     def poll(self, now: float) -> bytes:
-        """Run the setpoint loop when due and return the bytes to send."""
-        if now >= self._next_tick_s:
+        """Run the setpoint loop when due, or at once when planning has news (a new path
+        must not wait for the next tick), and return the bytes to send."""
+        if now >= self._next_tick_s or self.planning.ready(now):
             self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
             self.last_tick_s = now
             if self.session.link_up:

@@ -195,6 +195,13 @@ class GuidanceConfig(_Section):
         min=0.05,
         max=5,
     )
+    mode: str = _setting("smooth", "smooth (a time-parameterised path) or thesis (one "
+                         "waypoint at a time, map at 2 Hz)", choices=("smooth", "thesis"))
+    yaw_rate_deg_s: float = _setting(90.0, "limit on the commanded yaw rate", min=5, max=360)
+    max_lead_m: float = _setting(2.0, "the position target runs at most this far ahead of "
+                                 "the vehicle", min=0.2, max=10)
+    thesis_accept_m: float = _setting(0.15, "thesis mode: the next path waypoint is sent "
+                                      "within this distance", min=0.05, max=2)
 
 
 def _one_of(value: int, allowed: tuple[int, ...]) -> None:
@@ -265,6 +272,8 @@ class PerceptionConfig(_Section):
                                          "while near it (take-off pad)", min=0, max=1)
     pose_tolerance_s: float = _setting(0.05, "a frame with no pose this close in time is "
                                        "dropped", min=0.005, max=0.5)
+    no_return_free_m: float = _setting(3.5, "large patches of pixels with no depth prove "
+                                       "this much space along them empty", min=0, max=10)
 
 
 @dataclass(frozen=True)
@@ -286,16 +295,49 @@ class MapConfig(_Section):
     window_z_m: float = _setting(8.0, "rolling window height", min=2, max=100)
     dynamic_clear_s: float = _setting(1.0, "seen-free voxels of moving obstacles are gone "
                                       "after this", min=0.1, max=10)
-    snapshot_rate_hz: float = _setting(5.0, "map snapshots for the planner", min=0.5, max=30)
+    snapshot_rate_hz: float = _setting(10.0, "map snapshots for the planner", min=0.5, max=30)
 
 
 @dataclass(frozen=True)
 class PlanningConfig(_Section):
-    """Which path planner runs."""
+    """The path planner, the drone box it checks, and when it replans."""
 
     SECTION: ClassVar[str] = "planning"
 
-    planner: str = _setting("straight_line", "path planner plugin", choices=("straight_line",))
+    planner: str = _setting("informed_rrt_star", "path planner", choices=(
+        "informed_rrt_star", "rrt_connect", "aorrtc", "bit_star", "straight_line"))
+    range_m: float = _setting(4.0, "longest motion the planner adds to its tree", min=0.2,
+                              max=50)
+    rewire_factor: float = _setting(1.5, "Informed-RRT* rewiring radius factor", min=1.0,
+                                    max=10)
+    box_x_m: float = _setting(0.8, "drone box length, real size plus margin", min=0.1, max=5)
+    box_y_m: float = _setting(0.8, "drone box width", min=0.1, max=5)
+    box_z_m: float = _setting(0.5, "drone box height", min=0.05, max=5)
+    margin_m: float = _setting(0.1, "part of the box on each side that is margin", min=0,
+                               max=1)
+    state_box_x_m: float = _setting(20.0, "planning state space length (north)", min=2,
+                                    max=200)
+    state_box_y_m: float = _setting(20.0, "planning state space width (east)", min=2, max=200)
+    state_box_z_m: float = _setting(4.0, "planning state space height", min=1, max=100)
+    min_altitude_m: float = _setting(0.8, "lowest altitude above home a path may use", min=0,
+                                     max=1000)
+    max_altitude_m: float = _setting(30.0, "highest altitude above home a path may use",
+                                     min=0.5, max=1000)
+    fence_radius_m: float = _setting(0.0, "paths stay within this distance of home; 0 = no "
+                                     "fence", min=0, max=100000)
+    repair_radius_m: float = _setting(1.5, "an invalid start or goal moves to the nearest free "
+                                      "state within this distance", min=0, max=10)
+    feasible_budget_s: float = _setting(0.08, "time for the first safe path", min=0.005,
+                                        max=10)
+    refine_budget_s: float = _setting(0.25, "time to shorten it afterwards", min=0, max=10)
+    thesis_solve_s: float = _setting(1.0, "thesis mode: Informed-RRT* solve time", min=0.05,
+                                     max=30)
+    lookahead_m: float = _setting(12.0, "each map update re-checks this much of the path",
+                                  min=1, max=200)
+    stray_m: float = _setting(1.0, "replan when the vehicle is this far off the path",
+                              min=0.2, max=20)
+    retry_s: float = _setting(1.0, "after a failed plan, hold and retry after this",
+                              min=0.1, max=60)
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,12 @@ from avoidd.mission.items import MissionItem
 from avoidd.mission.wpl import WplError, read_wpl
 from avoidd.perception.settings import mount
 from avoidd.perception.worker import PerceptionReport
+from avoidd.planning.from_config import airframe_half_m
+from avoidd.sim.assessment import clearance
 from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.gcs import GroundStation
+from avoidd.sim.in_memory import blind_config
 from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
 from avoidd.sim.report import MapView, format_summary, summarize, write_flight_png
@@ -41,8 +44,8 @@ from avoidd.sim.world_file import WorldError
 from avoidd.systemd_notify import Notifier
 
 ROOT = Path(__file__).resolve().parent.parent
-DEMO_MISSION = ROOT / "missions" / "demo.waypoints"
-DEMO_WORLD = ROOT / "worlds" / "single_obstacle.yaml"
+DEMO_MISSION = ROOT / "missions" / "dense_field.waypoints"
+DEMO_WORLD = ROOT / "worlds" / "dense_field.yaml"
 
 
 @dataclass(frozen=True)
@@ -54,14 +57,15 @@ class DemoFlight:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", type=Path, default=DEMO_MISSION,
-                        help="QGC WPL 110 file to fly (default: the shipped demo mission)")
+                        help="QGC WPL 110 file to fly (default: missions/dense_field.waypoints, "
+                             "17 m north through the obstacle field)")
     parser.add_argument("--out", type=Path, default=Path("out/demo"),
                         help="folder for the track and the PNG")
     parser.add_argument("--world", default=str(DEMO_WORLD),
                         help="world the simulated depth camera sees (default: "
-                             "worlds/single_obstacle.yaml, a box the mission flies over); "
-                             "'none': no camera")
-    parser.add_argument("--time-scale", type=float, default=2.0,
+                             "worlds/dense_field.yaml, 20 obstacles the mission weaves "
+                             "through); 'none': no camera, and the straight-line planner")
+    parser.add_argument("--time-scale", type=float, default=1.0,
                         help="simulated seconds per wall second")
     parser.add_argument("--position-noise-m", type=float, default=0.02,
                         help="GPS-like noise on the reported position (std dev, m)")
@@ -131,6 +135,8 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
     config = dataclasses.replace(
         config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"),
         camera=cam_config)
+    if world is None:
+        config = blind_config(config)
     daemon = Daemon(config, clock=clock, notifier=Notifier(None))
     gcs_link = make_link(f"udpin:127.0.0.1:{gcs_port}")
     await gcs_link.open()
@@ -220,6 +226,12 @@ def main(args: argparse.Namespace) -> int:
     write_flight_png(png, track, points, title=f"avoidd demo: {args.mission.name}",
                      map_view=_map_view(flight, track))
     print(format_summary(summary))
+    if world is not None:
+        config = default_config()
+        seen = clearance(track, world, airframe_half_m(config))
+        verdict = "COLLISION" if seen.collided else "no collision"
+        print(f"closest approach of the airframe to an obstacle: {seen.min_m:.2f} m "
+              f"({verdict}; the planner keeps {config.planning.margin_m:.2f} m of margin)")
     if flight.perception is not None:
         st = flight.perception.stats
         print(f"perception: {st['frames']} frames, {st['inserted']} mapped, "

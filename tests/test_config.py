@@ -57,7 +57,7 @@ def test_defaults_fly_the_simulator_demo() -> None:
     assert config.link.component_id == 196
     assert config.mission.start_on_auto is False
     assert config.guidance.setpoint_rate_hz == 20.0
-    assert config.planning.planner == "straight_line"
+    assert config.planning.planner == "informed_rrt_star"
     assert config.logging.level == "info"
 
 
@@ -186,7 +186,7 @@ def test_int_is_not_a_bool() -> None:
         ),
         (
             {"planning": {"planner": "astar"}},
-            "config.yaml: planning.planner: 'astar' is not allowed (choose one of: straight_line)",
+            "config.yaml: planning.planner: 'astar' is not allowed (did you mean 'bit_star'? choose one of: informed_rrt_star, rrt_connect, aorrtc, bit_star, straight_line)",
         ),
         (
             {"logging": {"level": "INFO"}},
@@ -251,8 +251,8 @@ def test_key_in_the_wrong_section_points_to_the_right_one() -> None:
 
 
 def test_unknown_key_without_a_close_match_lists_the_allowed_keys() -> None:
-    message = error_of({"planning": {"zzz": 1}})
-    assert message == "config.yaml: planning.zzz: unknown key (allowed keys: planner)"
+    message = error_of({"logging": {"zzz": 1}})
+    assert message == "config.yaml: logging.zzz: unknown key (allowed keys: level)"
 
 
 def test_unknown_section_is_named_with_a_suggestion() -> None:
@@ -395,7 +395,7 @@ def test_check_config_ok(capsys: pytest.CaptureFixture[str]) -> None:
     assert lines[0] == f"OK: {SHIPPED}"
     assert len(lines) == 2
     assert "udpin:127.0.0.1:14551" in lines[1]
-    assert "straight_line" in lines[1]
+    assert "informed_rrt_star" in lines[1]
     assert err == ""
 
 

@@ -35,6 +35,8 @@ _WINDOW_CELL_M = 1.6
 _CHILD_ARRAY_BYTES = 64
 # Weight of the newest frame interval in the rate estimate behind `clear_time_s`.
 _RATE_EMA = 0.1
+# A log-odds update far below any clamping minimum: the voxel ends clamped free.
+_FREE_LOG_ODDS = -50.0
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,31 @@ class LocalMap:
             self._tree.insertPointCloud(pts, origin, maxrange=self.settings.max_range_m,
                                         lazy_eval=False, discretize=True)
         return InsertStats((time.perf_counter() - start) * 1e3, len(pts))
+
+    def insert_free(self, ends_world: np.ndarray, origin_world: np.ndarray,
+                    range_m: float) -> None:
+        """Carve free space from the origin toward each end, up to `range_m` only (the ends
+        lie beyond it, so none is marked occupied)."""
+        ends = np.ascontiguousarray(np.asarray(ends_world, dtype=np.float64).reshape(-1, 3))
+        if len(ends):
+            origin = np.asarray(origin_world, dtype=np.float64).reshape(3)
+            self._tree.insertPointCloud(ends, origin, maxrange=range_m, lazy_eval=False,
+                                        discretize=True)
+
+    def clear_vehicle_box(self, center_world: np.ndarray) -> None:
+        """Mark the voxels of `settings.vehicle_clear_half_m` around the vehicle free: the
+        camera never sees the space beside and under its own airframe, yet the vehicle
+        itself proves nothing is there, and a planner must be able to start from it."""
+        half = self.settings.vehicle_clear_half_m
+        if half is None:
+            return
+        res = self.settings.resolution_m
+        c = np.asarray(center_world, float).reshape(3)
+        lo = np.floor((c - np.asarray(half)) / res)
+        hi = np.floor((c + np.asarray(half)) / res)
+        axes = [(np.arange(a, b + 1) + 0.5) * res for a, b in zip(lo, hi)]
+        cells = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        self._tree.updateNodes(np.ascontiguousarray(cells), _FREE_LOG_ODDS)
 
     def _track_rate(self, now_s: float) -> None:
         if self._last_insert_s is not None and now_s > self._last_insert_s:

@@ -28,6 +28,9 @@ class MapSettings:
     max_range_m: float = 5.0
     window_m: tuple[float, float, float] = (20.0, 20.0, 8.0)
     dynamic_clear_s: float = 1.0
+    # Half extents of the box around the vehicle marked free on every frame: the vehicle is
+    # there, so nothing else is (the thesis cleared such a box too). None: nothing marked.
+    vehicle_clear_half_m: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.clamping_min < 0.5 < self.clamping_max < 1.0:

@@ -21,22 +21,28 @@ IGNORE_YAW_RATE = 0b100000000000
 MASK_POSITION = IGNORE_VELOCITY | IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3576
 MASK_POSITION_VELOCITY = IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3520
 MASK_POSITION_VELOCITY_YAW = IGNORE_ACCEL | IGNORE_YAW_RATE  # 2496
+MASK_POSITION_YAW = IGNORE_VELOCITY | IGNORE_ACCEL | IGNORE_YAW_RATE  # 2552
 
 
 @dataclass(frozen=True)
 class Setpoint:
-    """A target in local NED (metres, m/s); `yaw_rad` clockwise from north, None = keep."""
+    """A target in local NED (metres, m/s); `yaw_rad` clockwise from north, None = keep.
+
+    `velocity_ned` None sends a position alone, which ArduPilot flies to at its own
+    WPNAV speed (the thesis's method); zero velocity is a hold at the position."""
 
     position_ned: tuple[float, float, float]
-    velocity_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity_ned: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
     yaw_rad: float | None = None
 
     @property
     def type_mask(self) -> int:
+        if self.velocity_ned is None:
+            return MASK_POSITION if self.yaw_rad is None else MASK_POSITION_YAW
         return MASK_POSITION_VELOCITY if self.yaw_rad is None else MASK_POSITION_VELOCITY_YAW
 
     def is_finite(self) -> bool:
-        values = (*self.position_ned, *self.velocity_ned, self.yaw_rad or 0.0)
+        values = (*self.position_ned, *(self.velocity_ned or ()), self.yaw_rad or 0.0)
         return all(math.isfinite(v) for v in values)
 
 
@@ -45,7 +51,7 @@ def encode_setpoint(mav: mavlink.MAVLink, sp: Setpoint, time_boot_ms: int,
     if not sp.is_finite():
         raise ValueError(f"refusing to send a non-finite setpoint: {sp}")
     n, e, d = sp.position_ned
-    vn, ve, vd = sp.velocity_ned
+    vn, ve, vd = sp.velocity_ned or (0.0, 0.0, 0.0)
     return mav.set_position_target_local_ned_encode(
         time_boot_ms & 0xFFFFFFFF, target_system, target_component,
         mavlink.MAV_FRAME_LOCAL_NED, sp.type_mask,

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Protocol
 
-from avoidd.guidance.path_follower import FollowerLimits, PathFollower
+from avoidd.guidance.follower import Follower, make_follower
+from avoidd.guidance.path_follower import FollowerLimits
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.commands import CommandOutcome
 from avoidd.mavlink.copter import CopterMode, mode_name
@@ -33,14 +34,14 @@ from avoidd.mission.steps import (
     Waypoint,
     to_steps,
 )
-from avoidd.planning.base import Planner, PlanningFailure
+from avoidd.planning.replanner import FreeUpdate, PathUpdate, PlanFailed, Update
+from avoidd.planning.service import PlanningPort
 
 log = logging.getLogger(__name__)
 
 WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
-_PLAN_BUDGET_S = 0.5
-_REPLAN_RETRY_S = 1.0
+_WAIT_NOTICE_S = 3.0
 _TAKEOFF_RETRY_S = 2.0
 _OUR_COMMANDS = {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_SET_MODE}
 
@@ -68,6 +69,11 @@ class SequencerSettings:
     max_speed_m_s: float = 8.0
     max_accel_m_s2: float = 2.0
     takeoff_alt_tolerance_m: float = 0.3
+    mode: str = "smooth"  # smooth | thesis
+    yaw_rate_deg_s: float = 90.0
+    max_lead_m: float = 2.0
+    thesis_accept_m: float = 0.15
+    retry_s: float = 1.0
 
 
 @dataclass
@@ -75,15 +81,36 @@ class _Leg:
     """The flight toward the current step's position."""
 
     goal: NED
-    follower: PathFollower | None = None
+    leg_id: int
+    follower: Follower | None = None
+    path_id: int = 0
+    final: bool = False
+    requested: bool = False
+    asked_s: float = 0.0
+    waiting_told: bool = False
     reached_s: float | None = None
 
 
+@dataclass
+class FlightLog:
+    """What planning did in flight, for reports: paths flown and replan latencies."""
+
+    paths: list[tuple[float, tuple[NED, ...], str]] = field(default_factory=list)
+    replans: int = 0
+    failures: int = 0
+    latencies_s: list[float] = field(default_factory=list)
+
+
 class MissionSequencer:
-    def __init__(self, settings: SequencerSettings, planner: Planner, port: AutopilotPort) -> None:
+    def __init__(self, settings: SequencerSettings, planning: PlanningPort,
+                 port: AutopilotPort) -> None:
         self.settings = settings
-        self.planner = planner
+        self.planning = planning
         self.port = port
+        self.log = FlightLog()
+        self._leg_ids = 0
+        self._latency_from: float | None = None
+        self._hold_at: NED | None = None
         self.phase = Phase.IDLE
         self.items: tuple[MissionItem, ...] = ()
         self.steps: list[Step] = []
@@ -111,7 +138,7 @@ class MissionSequencer:
         if had_mission and self.phase in (Phase.ACTIVE, Phase.PAUSED):
             self.port.statustext(f"mission changed: {len(items) - 1} items, "
                                  f"continuing at item {resume_seq}")
-            self._leg = None  # re-plan the current item toward its new position
+            self._drop_leg()  # re-plan the current item toward its new position
         elif self.phase == Phase.FINISHED:
             self.phase = Phase.IDLE
 
@@ -148,7 +175,7 @@ class MissionSequencer:
             return
         if self.phase == Phase.ACTIVE and mode != CopterMode.GUIDED:
             self.phase = Phase.PAUSED
-            self._leg = None
+            self._drop_leg()
             self.port.statustext(f"paused by pilot ({mode_name(mode or 0)}), "
                                  f"resume at item {self._current_seq()}", WARNING)
             return
@@ -171,7 +198,7 @@ class MissionSequencer:
     def _start(self) -> None:
         word = "resumed" if self.phase == Phase.PAUSED or self.index > 0 else "started"
         self.phase = Phase.ACTIVE
-        self._leg = None
+        self._drop_leg()
         self._takeoff_sent = False
         self.port.statustext(f"mission {word} at item {self._current_seq()}")
 
@@ -181,7 +208,7 @@ class MissionSequencer:
                 self.port.statustext("mission finished")
             self.phase = Phase.IDLE
         self.index = 0
-        self._leg = None
+        self._drop_leg()
         self._takeoff_sent = False
         self.speed_m_s = self.settings.cruise_speed_m_s
 
@@ -204,9 +231,14 @@ class MissionSequencer:
 
     # -- steps ---------------------------------------------------------------------------------
 
+    def _drop_leg(self) -> None:
+        if self._leg is not None:
+            self.planning.cancel()
+        self._leg = None
+
     def _advance(self, now: float) -> None:
         self.index += 1
-        self._leg = None
+        self._drop_leg()
         self._takeoff_sent = False
         self._show_progress(now)
 
@@ -300,43 +332,94 @@ class MissionSequencer:
 
     def _fly_to(self, goal: NED, state: VehicleState, now: float, dt: float,
                 hold_s: float) -> bool:
-        """Stream setpoints toward `goal`; True once reached and held for `hold_s`."""
+        """Stream setpoints toward `goal` along the planned path; True once reached and held
+        for `hold_s`. Without a path the vehicle holds: it never flies where no plan says
+        the space is free."""
         here = state.position.value.ned  # type: ignore[union-attr]
         leg = self._leg
         if leg is None or leg.goal != goal:
-            leg = self._leg = _Leg(goal)
+            self._leg_ids += 1
+            leg = self._leg = _Leg(goal, self._leg_ids)
+        for update in self.planning.poll(now):
+            self._apply(update, leg, state, now)
         if leg.follower is None:
-            if now < self._retry_plan_s:
-                self._hold(here, now)
-                return False
-            result = self.planner.plan(here, goal, None, now + _PLAN_BUDGET_S)
-            if isinstance(result, PlanningFailure):
-                self._on_planning_failure(result, here, now)
-                return False
-            yaw = state.attitude.value.yaw_rad if state.attitude else None
-            limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2)
-            velocity = state.position.value.velocity  # type: ignore[union-attr]
-            leg.follower = PathFollower(result, limits, yaw, velocity)
+            self._wait_for_path(leg, here, now)
+            return False
         leg.follower.set_speed(self.speed_m_s)
         sp = leg.follower.step(here, dt)
-        self._send(sp, now)
+        self._send(sp, now, from_path=True)
+        velocity = state.position.value.velocity  # type: ignore[union-attr]
+        self.planning.progress(sp.position_ned, here, velocity, now)
         if leg.reached_s is None:
-            if leg.follower.done and math.dist(here, goal) <= self.settings.acceptance_radius_m:
+            if leg.final and leg.follower.done and \
+                    math.dist(here, leg.follower.path.goal) <= self.settings.acceptance_radius_m:
                 leg.reached_s = now
             else:
                 return False
         return now - leg.reached_s >= hold_s
 
-    def _on_planning_failure(self, failure: PlanningFailure, here: NED, now: float) -> None:
-        """Every planner failure means the same: hold here, tell the pilot, retry soon."""
+    def _wait_for_path(self, leg: _Leg, here: NED, now: float) -> None:
         self._hold(here, now)
-        self._retry_plan_s = now + _REPLAN_RETRY_S
-        self.port.statustext(f"no path ({failure.kind}): holding", WARNING)
+        if not leg.requested and now >= self._retry_plan_s:
+            self.planning.request(leg.leg_id, here, leg.goal, now)
+            leg.requested, leg.asked_s = True, now
+        elif leg.requested and not leg.waiting_told and now - leg.asked_s > _WAIT_NOTICE_S:
+            leg.waiting_told = True
+            self.port.statustext("waiting for the map to plan a path: holding", WARNING)
+
+    def _apply(self, update: Update, leg: _Leg, state: VehicleState, now: float) -> None:
+        """Planning results, in the only place that turns them into vehicle behaviour."""
+        if update.leg_id != leg.leg_id:
+            return
+        if isinstance(update, PathUpdate):
+            if update.reason in ("blocked", "strayed"):
+                self.log.replans += 1
+                self._latency_from = update.map_t_s
+            self.log.paths.append((now, update.path.points, update.reason))
+            start_near = self.last_setpoint.position_ned if self.last_setpoint else None
+            yaw = state.attitude.value.yaw_rad if state.attitude else None
+            velocity = state.position.value.velocity  # type: ignore[union-attr]
+            limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2,
+                                    self.settings.max_lead_m, self.settings.yaw_rate_deg_s)
+            leg.follower = make_follower(update.path, self.settings.mode, limits, yaw, velocity,
+                                         start_near=start_near,
+                                         accept_m=self.settings.thesis_accept_m)
+            leg.follower.set_free_limit(update.seen_free_m)
+            leg.path_id, leg.final, leg.reached_s = update.path_id, update.final, None
+        elif isinstance(update, FreeUpdate):
+            if update.path_id != leg.path_id or leg.follower is None:
+                return
+            if update.blocked and self.settings.mode == "thesis":
+                leg.follower = None  # the thesis's method: hover while the planner works
+                return
+            leg.follower.set_free_limit(update.seen_free_m)
+        elif isinstance(update, PlanFailed):
+            here = state.position.value.ned  # type: ignore[union-attr]
+            self._on_planning_failure(update, leg, here, now)
+
+    def _on_planning_failure(self, failed: PlanFailed, leg: _Leg, here: NED,
+                             now: float) -> None:
+        """Every planner failure means the same: brake and hold, tell the pilot, retry."""
+        self.log.failures += 1
+        leg.follower = None
+        leg.requested = False
+        self._hold(here, now)
+        self._retry_plan_s = now + self.settings.retry_s
+        detail = f": {failed.failure.detail}" if failed.failure.detail else ""
+        self.port.statustext(f"no path ({failed.failure.kind}){detail}: holding", WARNING)
 
     def _hold(self, here: NED, now: float) -> None:
-        hold_at = self.last_setpoint.position_ned if self.last_setpoint else here
-        self._send(Setpoint(hold_at), now)
+        """Hold where the vehicle is when the hold begins (its last target may lie toward
+        what blocked the path), and keep that point while holding, so it does not creep."""
+        if self._hold_at is None:
+            self._hold_at = here
+        self._send(Setpoint(self._hold_at), now)
 
-    def _send(self, sp: Setpoint, now: float) -> None:
+    def _send(self, sp: Setpoint, now: float, from_path: bool = False) -> None:
+        if from_path:
+            self._hold_at = None
+            if self._latency_from is not None:
+                self.log.latencies_s.append(now - self._latency_from)
+                self._latency_from = None
         self.last_setpoint = sp
         self.port.send_setpoint(sp, now)

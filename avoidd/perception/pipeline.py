@@ -71,12 +71,16 @@ class PerceptionPipeline:
         result = self.last_result = process(frame, camera_to_world, body_to_world, self.filters)
         started = time.perf_counter()
         self.map.recenter(np.asarray(body_to_world.translation))
+        self.map.clear_vehicle_box(np.asarray(body_to_world.translation))
         rays = result.rays_world
         if len(rays) == 0:
             self.stats.empty += 1
             outcome = FrameOutcome("empty", 0, result.ms, 0.0)
         else:
             self.map.insert(rays, result.origin_world, frame.t_s)
+            if len(result.no_return_world):
+                self.map.insert_free(result.no_return_world, result.origin_world,
+                                     self.filters.no_return_free_m)
             self.stats.inserted += 1
             outcome = FrameOutcome("inserted", len(result.points_world), result.ms,
                                    (time.perf_counter() - started) * 1000.0)

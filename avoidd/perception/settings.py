@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 from avoidd.config import CameraConfig, Config
 from avoidd.geometry import Pose, camera_mount
 from avoidd.mapping.settings import MapSettings
@@ -28,9 +31,17 @@ def filter_settings(config: Config) -> FilterSettings:
         voxel_m=config.map.resolution_m, min_points_per_voxel=p.min_points_per_voxel,
         airframe_box_m=(p.airframe_half_x_m, p.airframe_half_y_m, p.airframe_half_z_m),
         ground_clearance_m=p.ground_clearance_m,
+        no_return_free_m=p.no_return_free_m,
         carve_radius_m=config.map.max_range_m + config.map.resolution_m,
     ).validate()
 
 
 def map_settings(config: Config) -> MapSettings:
-    return MapSettings.from_config(config.map)
+    """The map section, plus the box marked free around the vehicle: the airframe (the
+    planning box less its margin) over any yaw, grown by a voxel and a half, which covers
+    what the planner checks to be seen free around its start."""
+    p, res = config.planning, config.map.resolution_m
+    hx, hy, hz = (max(0.0, size / 2 - p.margin_m) for size in (p.box_x_m, p.box_y_m, p.box_z_m))
+    r = math.hypot(hx, hy) + 1.5 * res
+    return dataclasses.replace(MapSettings.from_config(config.map),
+                               vehicle_clear_half_m=(r, r, hz + 1.5 * res))

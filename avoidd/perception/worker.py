@@ -28,6 +28,7 @@ from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline, Percept
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.perception.sources import make_source
+from avoidd.planning.from_config import map_report_rate_hz
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.recording import FrameWriter, RecordingError
 
@@ -63,7 +64,7 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     source = make_source(config, ring, clock)
     if source is not None:
         source.open()
-    period = 1.0 / config.map.snapshot_rate_hz
+    period = 1.0 / map_report_rate_hz(config)
     next_report = clock.now()
     pending = PendingFrame(pipeline, config.perception.pose_tolerance_s)
     recorder = _open_recorder(record_dir) if source is not None else None

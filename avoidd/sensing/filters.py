@@ -68,6 +68,13 @@ class FilterSettings:
     # angle, and every voxel nearer than this is still crossed. It must exceed the map's
     # max_range_m, so the cut ends carve space and mark nothing occupied.
     carve_radius_m: float = 5.1
+    # Pixels with no depth at all, in patches of at least `no_return_patch_px` square (after
+    # decimation): open space beyond the camera's reach, mostly sky. They prove the first
+    # `no_return_free_m` along them empty; without this, the space at the vehicle's own
+    # altitude ahead is never seen in open country (rays that hit the floor pass below it).
+    # A black or textureless surface can give no depth too: 0 turns this off.
+    no_return_free_m: float = 3.5
+    no_return_patch_px: int = 7
 
     def validate(self) -> FilterSettings:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
@@ -85,7 +92,7 @@ class FilterSettings:
                 raise FrameError(f"filter.{name} must be one of {allowed}, "
                                  f"got {getattr(self, name)!r}")
         non_negative = ("flying_pixel_m", "ground_clearance_m", "ground_near_m",
-                        "free_space_depth_m", "carve_radius_m")
+                        "free_space_depth_m", "carve_radius_m", "no_return_free_m")
         for name in non_negative:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -107,6 +114,9 @@ class FilterResult:
     kept_points: int  # points that survived every filter and went into a kept voxel
     ms: float  # wall time of `process`
     free_world: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))  # carve only
+    # Ends of no-return rays, one per voxel, at `no_return_free_m` from the origin: carved
+    # free up to there by a second insert with that range (see LocalMap.insert_free).
+    no_return_world: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
 
     @property
     def rays_world(self) -> np.ndarray:
@@ -303,5 +313,31 @@ def process(frame: DepthFrame, camera_to_world: Pose, body_to_world: Pose,
         free = _voxel_hash(cut, settings.voxel_m, settings.min_points_per_voxel)[0]
     kept = points[keep] if not keep.all() else points
     centres, kept_points = _voxel_hash(kept, settings.voxel_m, settings.min_points_per_voxel)
+    open_ends = _no_return_ends(frame, settings, camera_to_world, origin)
     return FilterResult(centres, origin, int(raw_points), kept_points,
-                        (time.perf_counter() - started) * 1000.0, free)
+                        (time.perf_counter() - started) * 1000.0, free, open_ends)
+
+
+def _no_return_ends(frame: DepthFrame, settings: FilterSettings, camera_to_world: Pose,
+                    origin: np.ndarray) -> np.ndarray:
+    """One point per voxel at `no_return_free_m` along every ray of a large no-depth patch
+    (isolated dropouts are eroded away)."""
+    if settings.no_return_free_m <= 0:
+        return np.empty((0, 3))
+    empty = (frame.depth == 0).astype(np.uint8)
+    k = settings.decimation
+    if k > 1:
+        empty = cv2.erode(empty, np.ones((k, k), np.uint8))[::k, ::k]
+    patch = settings.no_return_patch_px
+    empty = cv2.erode(empty, np.ones((patch, patch), np.uint8))
+    if not empty.any():
+        return np.empty((0, 3))
+    intrinsics = frame.intrinsics.decimated(k)
+    x_over_z, y_over_z = _ray_table(intrinsics)
+    flat = empty.reshape(-1).astype(bool)
+    rays = np.stack([x_over_z[flat], y_over_z[flat], np.ones(int(flat.sum()), np.float32)],
+                    axis=1)
+    rays *= (np.float32(settings.no_return_free_m + settings.voxel_m)
+             / np.linalg.norm(rays, axis=1))[:, None]
+    ends = to_world(rays, camera_to_world)
+    return _voxel_hash(ends, settings.voxel_m, 1)[0]

@@ -66,7 +66,12 @@ class Harness:
         self.now = now
         self.step_s = step_s
         self._peers: list[_Attached] = []
+        self._tickers: list[Callable[[float], None]] = []
         self.sim.update(now)
+
+    def add_ticker(self, tick: Callable[[float], None]) -> None:
+        """Call `tick(now)` after the vehicle's update on every step (on-board sensors)."""
+        self._tickers.append(tick)
 
     def attach(self, peer: Peer, up: Pipe | None = None, down: Pipe | None = None) -> int:
         """Connect `peer`; `up` carries peer -> vehicle, `down` vehicle -> peer."""
@@ -83,6 +88,8 @@ class Harness:
     def step(self) -> None:
         self.now += self.step_s
         self.sim.update(self.now)
+        for tick in self._tickers:
+            tick(self.now)
         for a in self._peers:
             down = a.down.carry(self.sim.drain(a.channel))
             if down:

@@ -5,18 +5,22 @@ deterministically; tests and benchmarks both use it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from avoidd.companion import Companion
 from avoidd.config import Config, default_config
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.items import MissionItem
+from avoidd.planning.from_config import make_replanner
+from avoidd.planning.service import InlinePlanning
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.harness import Harness, Pipe
+from avoidd.sim.onboard import OnboardPerception
 from avoidd.sim.options import SimOptions
 from avoidd.sim.report import FlightSummary, summarize
 from avoidd.sim.route import mission_route
 from avoidd.sim.vehicle import SimVehicle
+from avoidd.sim.world import World
 
 PREFIX = "avoidd: "
 
@@ -33,6 +37,8 @@ class Flight:
     gcs: GroundStation
     channel: int  # the companion's link on the vehicle
     items: list[MissionItem] = field(default_factory=list)
+    world: World | None = None
+    onboard: OnboardPerception | None = None
 
     def texts(self) -> list[str]:
         """avoidd's STATUSTEXTs as the ground station received them."""
@@ -70,24 +76,46 @@ class Flight:
         return self.summary().waypoint_miss_m[1:-1]
 
 
+def blind_config(config: Config | None = None) -> Config:
+    """`config` with the straight-line planner: with no world there is nothing to see, and
+    a planner that needs a map would rightly hold forever."""
+    config = config or default_config()
+    return replace(config, planning=replace(config.planning, planner="straight_line"))
+
+
 def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
-                config: Config | None = None, options: SimOptions | None = None) -> Flight:
-    """A vehicle on the ground with the daemon core and a ground station linked to it."""
+                config: Config | None = None, options: SimOptions | None = None,
+                world: World | None = None, camera_fps: float = 15.0) -> Flight:
+    """A vehicle on the ground with the daemon core and a ground station linked to it.
+
+    With a `world`, the simulated camera and the real perception and planning run on board
+    (`avoidd.sim.onboard`), on the simulated clock; without one the flight is blind and the
+    straight-line planner flies the mission (tests of the MAVLink side)."""
     sim = SimVehicle(options or SimOptions(ekf_ready_s=2.0))
     harness = Harness(sim, step_s=0.01)
-    companion = Companion(config or default_config(), harness.now)
+    onboard = None
+    if world is None:
+        companion = Companion(blind_config(config), harness.now)
+    else:
+        config = config or default_config()
+        planning = InlinePlanning(make_replanner(config), simulate_compute=True)
+        seed = sim.options.seed
+        onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
+        companion = Companion(config, harness.now, onboard.poses, planning)
+        harness.add_ticker(onboard.tick)
     gcs = GroundStation(now=harness.now)
     channel = harness.attach(companion, up=up, down=down)
     harness.attach(gcs)
     if not harness.run_until(lambda: companion.link_up and gcs.vehicle_mode is not None, 5):
         raise FlightError("the daemon never heard the vehicle")
-    return Flight(harness, sim, companion, gcs, channel)
+    return Flight(harness, sim, companion, gcs, channel, world=world, onboard=onboard)
 
 
 def fly_mission(items: list[MissionItem], *, config: Config | None = None,
-                options: SimOptions | None = None, timeout_s: float = 600) -> Flight:
+                options: SimOptions | None = None, timeout_s: float = 600,
+                world: World | None = None) -> Flight:
     """Upload `items`, start as a pilot would, and fly until the vehicle disarms."""
-    flight = make_flight(config=config, options=options)
+    flight = make_flight(config=config, options=options, world=world)
     flight.upload(items)
     flight.start()
     flight.fly_to_end(timeout_s)

@@ -4,6 +4,7 @@ import pytest
 
 from avoidd.guidance.path_follower import FollowerLimits, PathFollower
 from avoidd.planning.base import Path
+from avoidd.planning.polyline import project
 
 
 def _fly(follower: PathFollower, dt: float = 0.05, lag: float = 0.0, steps: int = 2000):
@@ -29,16 +30,17 @@ def test_speed_and_acceleration_limits_and_arrival_at_rest():
     assert max(accels) <= 2.0 + 1e-6
     assert sps[-1].position_ned == pytest.approx((20, 10, -5))
     assert speeds[-1] == pytest.approx(0.0, abs=1e-9)
-    # Every reference point lies on the path: north leg at east 0, then east leg at north 20.
+    # Every reference point lies on the path, but for the corner, rounded within its cut.
     assert all(abs(sp.position_ned[1]) < 1e-9 or abs(sp.position_ned[0] - 20) < 1e-9
-               for sp in sps)
+               or project(path.points, sp.position_ned)[1] <= 0.1 + 1e-9 for sp in sps)
 
 
 def test_yaw_faces_direction_of_travel():
     path = Path(((0, 0, -5), (0, 10, -5)))  # due east
     sps = _fly(PathFollower(path, FollowerLimits(3.0, 2.0), yaw_rad=0.0))
-    moving = [sp for sp in sps if math.hypot(*sp.velocity_ned) > 1.0]
-    assert moving and all(sp.yaw_rad == pytest.approx(math.pi / 2) for sp in moving)
+    # 90 degrees at the default 90 deg/s: turned within a second (20 steps), then held.
+    moving = [sp for sp in sps[20:] if math.hypot(*sp.velocity_ned) > 1.0]
+    assert moving and all(sp.yaw_rad == pytest.approx(math.pi / 2) for sp in sps[20:])
 
 
 def test_reference_waits_for_a_lagging_vehicle():

@@ -1,0 +1,471 @@
+"""The planner's collision world: dense boolean grids, built once per map update.
+
+A sampling planner checks hundreds of thousands of states per second of budget; per-state fcl
+or octomap calls from Python cannot keep up. So each map update rasterises the tree into two
+grids whose cell says whether a drone box centred *anywhere* in it is safe: one over the
+state box (the box touches an occupied voxel), one over the cube around the vehicle (it
+touches an unknown one). A state check is then an array lookup, vectorised over whole
+segments. The leaves come from parsing octomap's `write()` stream in numpy: octomap's
+Python getters alone would cost 20 ms on a 50k-leaf map.
+
+Conservative by construction: touching a voxel counts, a cell is blocked if a box centred
+anywhere in it (or half a motion-check step beyond) would touch, so states between the
+samples of a checked motion are covered too, at the price of being up to a voxel more
+cautious than exact geometry (fcl).
+Within `near_radius_m` of the vehicle (its stopping distance plus a margin) the box must touch
+only seen-free voxels: the planner never routes through unseen space it could not stop short
+of. Farther out unknown is allowed, because the path is re-checked as the camera sees more.
+The vehicle's own box counts as seen-free: it is flying there, and the camera never sees it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import octomap
+
+from avoidd.mapping.snapshot import MapExport
+from avoidd.planning.base import NED
+
+# Edge of the blocks (in cells) the reachability flood fill works on.
+_COARSE_CELLS = 4
+# Leaves this many voxels wide or more are rasterised by slicing, smaller ones by index.
+_SLICE_FROM = 8
+_OT_HEADER = b"# Octomap OcTree file"
+_DATA_MARKER = b"\ndata\n"
+_RECORD = np.dtype([("v", "<f4"), ("m", "u1")])
+_KEY_ORIGIN = 1 << 15  # octomap's key of voxel index 0
+_POPCOUNT = np.array([bin(m).count("1") for m in range(256)], dtype=np.int64)
+_NTH_BIT = np.array([([b for b in range(8) if m >> b & 1] + [0] * 8)[:8] for m in range(256)],
+                    dtype=np.int64)
+_PACKED_BIT = np.array([(b & 1) << 32 | (b >> 1 & 1) << 16 | (b >> 2 & 1) for b in range(8)],
+                       dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class Bounds:
+    """Where the planner may put the vehicle's centre: an axis-aligned box in NED, and
+    optionally inside a fence of `fence_radius_m` around home (0, 0) north/east. (It holds
+    arrays, so it compares by identity.)"""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    fence_radius_m: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lo", np.asarray(self.lo, float).reshape(3))
+        object.__setattr__(self, "hi", np.asarray(self.hi, float).reshape(3))
+        if np.any(self.hi < self.lo):
+            raise ValueError(f"empty bounds {self.lo} .. {self.hi}")
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, float).reshape(-1, 3)
+        inside = np.all((p >= self.lo) & (p <= self.hi), axis=1)
+        if self.fence_radius_m is not None:
+            inside &= p[:, 0] ** 2 + p[:, 1] ** 2 <= self.fence_radius_m ** 2
+        return inside
+
+    def contains_point(self, x: float, y: float, z: float) -> bool:
+        lo, hi = self.lo, self.hi
+        if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]):
+            return False
+        r = self.fence_radius_m
+        return r is None or x * x + y * y <= r * r
+
+
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    """Booleans per cell; cell index k covers [k * res, (k + 1) * res) per axis."""
+
+    cells: np.ndarray
+    lo: np.ndarray  # index of cells[0, 0, 0]
+
+    def at(self, index: np.ndarray, outside: bool) -> np.ndarray:
+        i = index - self.lo
+        inside = np.all((i >= 0) & (i < self.cells.shape), axis=1)
+        out = np.full(len(index), outside)
+        j = i[inside]
+        out[inside] = self.cells[j[:, 0], j[:, 1], j[:, 2]]
+        return out
+
+    def at1(self, i: int, j: int, k: int, outside: bool) -> bool:
+        i, j, k = i - int(self.lo[0]), j - int(self.lo[1]), k - int(self.lo[2])
+        nx, ny, nz = self.cells.shape
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            return bool(self.cells[i, j, k])
+        return outside
+
+
+def _reach(half_extents: np.ndarray, res: float) -> np.ndarray:
+    """Voxels a box centred anywhere in a cell can touch lie within this many cells."""
+    return np.floor(half_extents / res + 1e-9).astype(np.int64) + 1
+
+
+def _window_any(x: np.ndarray, width: int, axis: int) -> np.ndarray:
+    """out[i] = any(x[i:i + width]) along `axis` (the axis shrinks by width - 1), by doubling
+    windows: log2(width) ORs instead of width."""
+
+    def part(a: np.ndarray, start: int, stop: int | None) -> np.ndarray:
+        index = [slice(None)] * a.ndim
+        index[axis] = slice(start, stop)
+        return a[tuple(index)]
+
+    span = 1
+    while 2 * span <= width:
+        x = part(x, 0, -span) | part(x, span, None)
+        span *= 2
+    if span < width:
+        d = width - span
+        x = part(x, 0, -d) | part(x, d, None)
+    return x
+
+
+def _dilate_valid(mask: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """True where a box of `reach` cells either side holds a True; the result is 2 * reach
+    smaller per axis (only cells whose whole neighbourhood is in `mask`)."""
+    for axis, r in enumerate(reach):
+        if r > 0:
+            mask = _window_any(mask, 2 * int(r) + 1, axis)
+    return mask
+
+
+@lru_cache(maxsize=32)
+def _cube_offsets(n: int, shape: tuple[int, ...]) -> np.ndarray:
+    """Flat offsets of the voxels of an n-voxel cube in a C-ordered grid of `shape`."""
+    k = np.arange(n)
+    return ((k[:, None, None] * shape[1] + k[None, :, None]) * shape[2]
+            + k[None, None, :]).reshape(-1)
+
+
+def _ot_leaves(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Leaves of an `OcTree.write()` stream, in numpy alone: first voxel index (M, 3), edge
+    in voxels (M,) and log-odds (M,).
+
+    The stream is the tree in pre-order, 5 bytes a node: float32 log-odds, then a byte whose
+    bit i says child i exists. Fixed-size records parse as one array: a node's subtree ends
+    where the count of pending child slots first drops below its own, its children follow
+    each other from there, and depths and keys add up along parents by pointer jumping
+    (depth <= 16). ~5 ms for 60k nodes, where octomap's Python getters take ~20 ms.
+    """
+    at = data.find(_DATA_MARKER)
+    if at < 0 or not data.startswith(_OT_HEADER) or b"\nid OcTree\n" not in data[:at + 1]:
+        raise ValueError("not an octomap OcTree.write() stream")
+    rec = np.frombuffer(data, dtype=_RECORD, offset=at + len(_DATA_MARKER))
+    n = len(rec)
+    if n == 0:
+        return np.empty((0, 3), np.int64), np.empty(0, np.int64), np.empty(0, np.float32)
+    mask = rec["m"]
+    c = _POPCOUNT[mask]
+    pending = np.empty(n + 1, np.int64)
+    pending[0] = 0
+    np.cumsum(c - 1, out=pending[1:])
+    pending += 1
+    if pending[-1] != 0 or np.any(pending[:-1] < 1):
+        raise ValueError("truncated or corrupt octree stream")
+    inner = np.flatnonzero(c)
+    if not len(inner):  # the whole tree is one leaf
+        return np.full((1, 3), -_KEY_ORIGIN), np.array([1 << 16]), rec["v"][:1].copy()
+    end = np.arange(1, n + 1)  # a leaf's subtree is itself
+    order = np.argsort(pending.astype(np.int16), kind="stable")
+    keyed = pending[order] * (n + 1) + order
+    q = (pending[inner] - 1) * (n + 1)
+    end[inner] = keyed[np.searchsorted(keyed, q + inner)] - q
+    parent = np.zeros(n, np.int64)
+    rank = np.zeros(n, np.int64)
+    child, owner, left = inner + 1, inner, c[inner]
+    r = 0
+    while len(child):
+        parent[child], rank[child] = owner, r
+        r += 1
+        more = left > r
+        child, owner, left = end[child[more]], owner[more], left[more]
+    # Child offsets packed as x << 32 | y << 16 | z: the shifts and sums never carry.
+    offset = _PACKED_BIT[_NTH_BIT[mask[parent], rank]]
+    compact = np.zeros(n, np.int64)
+    compact[inner] = np.arange(len(inner))
+    up = compact[parent[inner]]
+    depth = np.ones(len(inner), np.int64)
+    depth[0] = 0
+    anc = up
+    for _ in range(4):
+        depth, anc = depth + depth[anc], anc[anc]
+    base = offset[inner] << (16 - depth)
+    base[0] = 0
+    anc = up
+    for _ in range(4):
+        base, anc = base + base[anc], anc[anc]
+    leaf = np.flatnonzero(c == 0)
+    owner = compact[parent[leaf]]
+    leaf_depth = depth[owner] + 1
+    key = base[owner] + (offset[leaf] << (16 - leaf_depth))
+    first = np.stack([key >> 32, (key >> 16) & 0xFFFF, key & 0xFFFF], axis=1) - _KEY_ORIGIN
+    return first, np.left_shift(1, 16 - leaf_depth), rec["v"][leaf]
+
+
+@dataclass(frozen=True, eq=False)
+class _Leaves:
+    """The map's leaves: first voxel index, edge in voxels, occupied."""
+
+    first: np.ndarray
+    size: np.ndarray
+    occupied: np.ndarray
+
+    @classmethod
+    def of(cls, data: bytes, occupancy_thres_log: float) -> _Leaves:
+        first, size, log_odds = _ot_leaves(data)
+        return cls(first, size, log_odds >= occupancy_thres_log)  # as isNodeOccupied
+
+    def rasterise(self, k_lo: np.ndarray, k_hi: np.ndarray, only_occupied: bool) -> np.ndarray:
+        """Voxels k_lo..k_hi (inclusive) that a leaf covers, as a grid."""
+        shape = tuple(int(v) for v in k_hi - k_lo + 1)
+        grid = np.zeros(shape, dtype=bool)
+        f, n = self.first - k_lo, self.size
+        keep = self.occupied.copy() if only_occupied else np.ones(len(n), dtype=bool)
+        for axis in range(3):  # per column: 4x faster than on the (M, 3) array
+            keep &= (f[:, axis] < shape[axis]) & (f[:, axis] + n > 0)
+        f, n = f[keep], n[keep]
+        whole = np.ones(len(n), dtype=bool)
+        for axis in range(3):
+            whole &= (f[:, axis] >= 0) & (f[:, axis] + n <= shape[axis])
+        whole &= n < _SLICE_FROM
+        flat = grid.reshape(-1)
+        start = f @ np.array([shape[1] * shape[2], shape[2], 1])
+        for size in np.unique(n[whole]):
+            at = start[whole & (n == size)]
+            flat[(at[:, None] + _cube_offsets(int(size), shape)[None]).reshape(-1)] = True
+        dims = np.array(shape)
+        for a, size in zip(f[~whole], n[~whole]):  # big, or across the edge: few
+            lo, hi = np.maximum(a, 0), np.minimum(a + size, dims)
+            grid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
+        return grid
+
+
+@lru_cache(maxsize=8)
+def _lattice(radius_m: float, res: float) -> np.ndarray:
+    """Offsets at voxel spacing within `radius_m`, nearest first."""
+    n = int(radius_m / res)
+    axis = np.arange(-n, n + 1) * res
+    offsets = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    d = np.linalg.norm(offsets, axis=1)
+    keep = d <= radius_m + 1e-9
+    return offsets[keep][np.argsort(d[keep], kind="stable")]
+
+
+def _dilate26(x: np.ndarray) -> np.ndarray:
+    """x grown by one cell to all 26 neighbours."""
+    for axis in range(3):
+        y = x.copy()
+        a = [slice(None)] * 3
+        b = [slice(None)] * 3
+        a[axis], b[axis] = slice(1, None), slice(None, -1)
+        y[tuple(a)] |= x[tuple(b)]
+        y[tuple(b)] |= x[tuple(a)]
+        x = y
+    return x
+
+
+class CollisionWorld:
+    """Validity of drone-box states and straight motions in one map update (see module)."""
+
+    def __init__(self, *, resolution_m: float, bounds: Bounds, half_extents: np.ndarray,
+                 blocked: _Grid, near: _Grid | None, near_center: np.ndarray | None,
+                 near_radius_m: float, map_t_s: float, check_step_m: float) -> None:
+        self.resolution_m = resolution_m
+        self.bounds = bounds
+        self.half_extents = np.asarray(half_extents, float)
+        self.near_center = near_center
+        self.near_radius_m = near_radius_m if near is not None else 0.0
+        self.map_t_s = map_t_s
+        self.check_step_m = check_step_m
+        self._blocked = blocked
+        self._near = near
+
+    @classmethod
+    def from_tree(cls, tree: octomap.OcTree, *, resolution_m: float, bounds: Bounds,
+                  half_extents: np.ndarray | tuple[float, float, float],
+                  near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
+                  near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
+                  map_t_s: float = 0.0, check_step_m: float = 0.05) -> CollisionWorld:
+        """Grids over `bounds` for a box of `half_extents` (pass the yaw-free ones). Near
+        the vehicle, a box of `near_half_extents` (default `half_extents`; the airframe's
+        own, without margin, is enough) must touch only seen-free voxels."""
+        if not math.isclose(tree.getResolution(), resolution_m):
+            raise ValueError(f"tree resolution {tree.getResolution()} != {resolution_m}")
+        leaves = _Leaves.of(tree.write(), tree.getOccupancyThresLog())
+        return cls._build(leaves, resolution_m=resolution_m, bounds=bounds,
+                          half_extents=half_extents, near_center=near_center,
+                          near_radius_m=near_radius_m, near_half_extents=near_half_extents,
+                          map_t_s=map_t_s, check_step_m=check_step_m)
+
+    @classmethod
+    def from_export(cls, export: MapExport, **kwargs) -> CollisionWorld:
+        """As `from_tree`, straight from the export's bytes (no tree is read). The stream
+        holds no occupancy threshold: octomap's default (p = 0.5) applies, as in LocalMap."""
+        kwargs.setdefault("map_t_s", export.t_s)
+        return cls._build(_Leaves.of(export.data, 0.0), resolution_m=export.resolution_m,
+                          **kwargs)
+
+    @classmethod
+    def _build(cls, leaves: _Leaves, *, resolution_m: float, bounds: Bounds,
+               half_extents: np.ndarray | tuple[float, float, float],
+               near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
+               near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
+               map_t_s: float = 0.0, check_step_m: float = 0.05) -> CollisionWorld:
+        res = resolution_m
+        h = np.asarray(half_extents, float).reshape(3)
+        # Half a check step more: a state between two samples of a checked motion is covered.
+        reach = _reach(h + check_step_m / 2, res)
+        c_lo = np.floor(bounds.lo / res).astype(np.int64)
+        c_hi = np.floor(bounds.hi / res).astype(np.int64)
+        occupied = leaves.rasterise(c_lo - reach, c_hi + reach, only_occupied=True)
+        blocked = _Grid(_dilate_valid(occupied, reach), c_lo)
+        near = None
+        center = None
+        if near_center is not None and near_radius_m > 0:
+            center = np.asarray(near_center, float).reshape(3)
+            n_lo = np.maximum(np.floor((center - near_radius_m) / res).astype(np.int64), c_lo)
+            n_hi = np.minimum(np.floor((center + near_radius_m) / res).astype(np.int64), c_hi)
+            n_hi = np.maximum(n_hi, n_lo - 1)  # an empty grid when the vehicle is far outside
+            hn = h if near_half_extents is None else np.asarray(near_half_extents, float)
+            reach_n = _reach(hn.reshape(3) + check_step_m / 2, res)
+            u_lo = n_lo - reach_n
+            known = leaves.rasterise(u_lo, n_hi + reach_n, only_occupied=False)
+            # Every voxel the box can touch from the vehicle's cell: its own cell is valid.
+            here = np.floor(center / res).astype(np.int64)
+            b_lo = np.maximum(here - reach_n - u_lo, 0)
+            b_hi = np.maximum(here + reach_n - u_lo + 1, 0)
+            known[b_lo[0]:b_hi[0], b_lo[1]:b_hi[1], b_lo[2]:b_hi[2]] = True
+            near = _Grid(~_dilate_valid(~known, reach_n), n_lo)
+        return cls(resolution_m=res, bounds=bounds, half_extents=h, blocked=blocked,
+                   near=near, near_center=center, near_radius_m=near_radius_m,
+                   map_t_s=map_t_s, check_step_m=check_step_m)
+
+    def _cells(self, p: np.ndarray) -> np.ndarray:
+        return np.floor(p / self.resolution_m).astype(np.int64)
+
+    def valid(self, points: np.ndarray) -> np.ndarray:
+        """Per (N, 3) point: in bounds, the box touches nothing occupied, and near the
+        vehicle it touches only seen-free voxels."""
+        p = np.asarray(points, float).reshape(-1, 3)
+        cells = self._cells(p)
+        ok = self.bounds.contains(p) & ~self._blocked.at(cells, outside=True)
+        if self._near is not None:
+            close = np.sum((p - self.near_center) ** 2, axis=1) <= self.near_radius_m ** 2
+            ok &= ~close | self._near.at(cells, outside=False)
+        return ok
+
+    def valid_point(self, x: float, y: float, z: float) -> bool:
+        """`valid` for one point without numpy's per-call overhead (OMPL asks per state)."""
+        if not self.bounds.contains_point(x, y, z):
+            return False
+        res = self.resolution_m
+        i, j, k = math.floor(x / res), math.floor(y / res), math.floor(z / res)
+        if self._blocked.at1(i, j, k, outside=True):
+            return False
+        if self._near is None:
+            return True
+        c = self.near_center
+        if (x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2 > self.near_radius_m ** 2:
+            return True
+        return self._near.at1(i, j, k, outside=False)
+
+    def occupied(self, points: np.ndarray) -> np.ndarray:
+        """Per point: the box touches an occupied voxel (unknown ignored). Outside the
+        bounds nothing is known, so False there."""
+        p = np.asarray(points, float).reshape(-1, 3)
+        return self._blocked.at(self._cells(p), outside=False)
+
+    def motion_valid(self, a: NED | np.ndarray, b: NED | np.ndarray) -> bool:
+        """Every state along the straight segment, sampled at `check_step_m` or finer."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        d = b - a
+        n = max(1, math.ceil(math.sqrt(float(d @ d)) / self.check_step_m))
+        t = np.arange(n + 1) / n
+        return bool(self.valid(a + t[:, None] * d).all())
+
+    def _samples(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Samples along a polyline at `check_step_m` or finer, and their arc lengths."""
+        p = np.asarray(points, float).reshape(-1, 3)
+        if len(p) < 2:
+            return p, np.zeros(len(p))
+        seg = np.diff(p, axis=0)
+        length = np.linalg.norm(seg, axis=1)
+        n = np.maximum(1, np.ceil(length / self.check_step_m)).astype(np.int64)
+        which = np.repeat(np.arange(len(seg)), n)
+        t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / n[which]
+        start_s = np.concatenate([[0.0], np.cumsum(length)])
+        samples = np.vstack([p[which] + t[:, None] * seg[which], p[-1:]])
+        s = np.concatenate([start_s[which] + t * length[which], start_s[-1:]])
+        return samples, s
+
+    def path_valid(self, points: np.ndarray) -> bool:
+        return bool(self.valid(self._samples(points)[0]).all())
+
+    def first_blocked_m(self, points: np.ndarray, max_m: float = math.inf) -> float | None:
+        """Arc length of the first sample within `max_m` whose box touches an occupied voxel
+        (for re-checking the flown path on each map update), or None."""
+        samples, s = self._samples(points)
+        ahead = s <= max_m
+        hit = np.flatnonzero(self.occupied(samples[ahead]))
+        return float(s[ahead][hit[0]]) if len(hit) else None
+
+    def seen_free_m(self, points: np.ndarray) -> float:
+        """Arc length of the first invalid sample (near rule included), or the whole length
+        of the polyline when every sample is valid."""
+        samples, s = self._samples(points)
+        bad = np.flatnonzero(~self.valid(samples))
+        return float(s[bad[0]]) if len(bad) else float(s[-1]) if len(s) else 0.0
+
+    def repair(self, point: NED | np.ndarray, radius_m: float) -> NED | None:
+        """The nearest valid state within `radius_m`, on a lattice at voxel spacing around
+        `point` (the thesis's fixInvalidInputStates), or None."""
+        p = np.asarray(point, float).reshape(3)
+        candidates = p + _lattice(float(radius_m), self.resolution_m)
+        ok = np.flatnonzero(self.valid(candidates))
+        if not len(ok):
+            return None
+        x, y, z = candidates[ok[0]]
+        return (float(x), float(y), float(z))
+
+    def reachable(self, a: NED | np.ndarray, b: NED | np.ndarray) -> bool:
+        """False only when no path of valid states can join a and b: a flood fill over
+        blocks of cells, each passable if any state in it may be valid. It over-approximates,
+        so True proves nothing; False lets a planner give up without spending its budget."""
+        res, f = self.resolution_m, _COARSE_CELLS
+        blocked = self._blocked
+        passable = ~blocked.cells
+        if self._near is not None and self._near.cells.size:
+            near, c = self._near, self.near_center
+            lo = near.lo - blocked.lo
+            hi = lo + np.array(near.cells.shape)
+            axes = [np.arange(near.lo[i], near.lo[i] + near.cells.shape[i]) for i in range(3)]
+            far = [np.maximum(np.abs(k * res - c[i]), np.abs((k + 1) * res - c[i])) ** 2
+                   for i, k in enumerate(axes)]
+            inside = (far[0][:, None, None] + far[1][None, :, None] + far[2][None, None, :]
+                      <= self.near_radius_m ** 2)
+            region = passable[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+            region &= near.cells | ~inside
+        shape = np.array(passable.shape)
+        padded = np.zeros(tuple(-(-shape // f) * f), dtype=bool)
+        padded[:shape[0], :shape[1], :shape[2]] = passable
+        nx, ny, nz = (np.array(padded.shape) // f).tolist()
+        coarse = padded.reshape(nx, f, ny, f, nz, f).any(axis=(1, 3, 5))
+        ends = []
+        for point in (a, b):
+            i = (self._cells(np.asarray(point, float).reshape(1, 3))[0] - blocked.lo) // f
+            if np.any(i < 0) or np.any(i >= coarse.shape):
+                return True
+            ends.append(tuple(i.tolist()))
+        reached = np.zeros_like(coarse)
+        reached[ends[0]] = True
+        count = 1
+        while not reached[ends[1]]:
+            reached |= _dilate26(reached) & coarse
+            grown = int(np.count_nonzero(reached))
+            if grown == count:
+                return False
+            count = grown
+        return True

@@ -1,0 +1,301 @@
+"""OMPL's sampling planners behind the Planner interface, staged for a fast first path.
+
+Staged (the default): the straight line when it is valid; else RRTConnect for
+`feasible_budget_s`, simplified and smoothed; else the configured planner with what is left.
+`refine` later runs the configured optimising planner (InformedRRT*, BIT*, AORRTC) and keeps
+its path only when it is clearly shorter. Thesis mode (`staged=False`) runs the configured
+planner alone for the whole budget and returns its raw path, for comparison with the thesis.
+
+Every OMPL object is built per call and dropped after it: C++ objects that hold Python ones
+(the validity callback, the motion validator) and are held by Python form reference cycles,
+which nanobind reports as leaks at exit.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ompl import base as ob
+from ompl import geometric as og
+
+from avoidd.planning import ompl_log
+from avoidd.planning.base import (
+    GOAL_OCCUPIED,
+    NED,
+    NO_PATH_FOUND,
+    PLANNER_TIMED_OUT,
+    START_OCCUPIED,
+    Path,
+    PlanningFailure,
+)
+from avoidd.planning.collision import CollisionWorld
+from avoidd.planning.settings import OMPL_PLANNERS, PlannerSettings
+from avoidd.planning.smoothing import smooth
+from avoidd.planning.state_box import intermediate_goal
+
+# Time OMPL's simplifier may take after a first path (it always makes one pass).
+_SIMPLIFY_S = 0.01
+# A refined path replaces the current one only when shorter by more than this fraction.
+_REFINE_GAIN = 0.02
+_SAME_POINT_M = 1e-6
+_FEASIBLE_TRIES = 4
+_MIN_TRY_S = 0.01
+# RRTConnect's longest extension in the feasible stage: near the vehicle only a thin shell of
+# seen-free space may be valid, and long extensions out of it mostly fail (2 m found a
+# first path in the dense field twice as often as 4 m within 80 ms).
+_FEASIBLE_RANGE_M = 2.0
+
+
+class _SegmentCheck(ob.MotionValidator):
+    """A whole segment in one numpy call: OMPL's default validator calls the state checker
+    once per state, and the per-call overhead halved InformedRRT*'s speed."""
+
+    def __init__(self, si: ob.SpaceInformation, world: CollisionWorld) -> None:
+        super().__init__(si)
+        self._world = world
+
+    def checkMotion(self, a: ob.State, b: ob.State) -> bool:
+        return self._world.motion_valid((a[0], a[1], a[2]), (b[0], b[1], b[2]))
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One OMPL solve: the exact path (None without one) and whether time ran out."""
+
+    points: list[NED] | None
+    timed_out: bool
+
+
+def _ned(p: Sequence[float]) -> NED:
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+class OmplPlanner:
+    """The Planner protocol on OMPL (see the module docstring)."""
+
+    def __init__(self, settings: PlannerSettings | None = None) -> None:
+        self.settings = settings or PlannerSettings()
+        if self.settings.planner not in OMPL_PLANNERS:
+            raise ValueError(f"not an OMPL planner: {self.settings.planner!r}; "
+                             f"known: {', '.join(OMPL_PLANNERS)}")
+        self.name = self.settings.planner
+        ompl_log.route_ompl_log()
+
+    # -- the protocol ---------------------------------------------------------------------
+
+    def plan(self, start: NED, goal: NED, world: CollisionWorld | None,
+             budget_s: float) -> Path | PlanningFailure:
+        t0 = time.perf_counter()
+        deadline = t0 + budget_s
+        if world is None:  # nothing known is not the same as free: never fly blind
+            return PlanningFailure(NO_PATH_FOUND, "no map to plan in")
+        ends = self._ends(_ned(start), _ned(goal), world)
+        if isinstance(ends, PlanningFailure):
+            return ends
+        prefix, s, g = ends
+        if math.dist(s, g) < _SAME_POINT_M:  # already there (perhaps after a repair hop)
+            return Path(tuple(prefix if len(prefix) > 1 else prefix + [g]), source="straight")
+        result = self._staged(s, g, world, deadline) if self.settings.staged \
+            else self._thesis(s, g, world, budget_s)
+        if isinstance(result, PlanningFailure):
+            return result
+        points, source = result
+        return Path(tuple(prefix + points[1:]), source=source,
+                    compute_ms=(time.perf_counter() - t0) * 1e3)
+
+    def refine(self, path: Path, world: CollisionWorld | None,
+               budget_s: float) -> Path | None:
+        t0 = time.perf_counter()
+        if world is None or len(path.points) < 2 or budget_s <= 0:
+            return None
+        pts = list(path.points)
+        first = next((i for i, p in enumerate(pts) if world.valid_point(*p)), None)
+        if first is None or first == len(pts) - 1:
+            return None
+        prefix, s, g = pts[:first], pts[first], pts[-1]  # keep a repair hop as it is
+        staged = self.settings.staged  # thesis mode: the planner's raw path, no smoothing
+        candidates = []
+        if staged and world.path_valid(pts[first:]):
+            candidates.append(smooth(pts[first:], world.motion_valid))
+        if self.name != "rrt_connect":
+            run = self._solve(self.name, world, s, g, budget_s, satisfice=False)
+            if run.points is not None:
+                candidates.append(self._polish(run.points, world) if staged else run.points)
+        valid = [c for c in candidates if world.path_valid(c)
+                 and math.dist(c[0], s) < _SAME_POINT_M and math.dist(c[-1], g) < _SAME_POINT_M]
+        if not valid:
+            return None
+        best = Path(tuple(prefix + min(valid, key=_length)), source=self.name)
+        if best.length_m >= (1.0 - _REFINE_GAIN) * path.length_m:
+            return None
+        return Path(best.points, source=self.name, compute_ms=(time.perf_counter() - t0) * 1e3)
+
+    def close(self) -> None:
+        """Flush OMPL's log and collect what per-call OMPL objects may have left."""
+        ompl_log.drain()
+        gc.collect()
+
+    # -- stages ---------------------------------------------------------------------------
+
+    def _ends(self, start: NED, goal: NED,
+              world: CollisionWorld) -> tuple[list[NED], NED, NED] | PlanningFailure:
+        """The ends OMPL plans between: the goal cut to the state box, and start and goal
+        moved out of obstacles (the thesis's fixInvalidInputStates)."""
+        radius = self.settings.repair_radius_m
+        if not world.bounds.contains(goal)[0]:
+            goal = intermediate_goal(start, goal, world.bounds,
+                                     self.settings.half_extents_yawfree)
+        prefix = [start]
+        if not world.valid_point(*start):
+            fixed = world.repair(start, radius)
+            if fixed is None:
+                return PlanningFailure(START_OCCUPIED,
+                                       f"no valid state within {radius:.1f} m of the start")
+            prefix.append(fixed)
+            start = fixed
+        if not world.valid_point(*goal):
+            fixed = world.repair(goal, radius)
+            if fixed is None:
+                return PlanningFailure(GOAL_OCCUPIED,
+                                       f"no valid state within {radius:.1f} m of the goal")
+            goal = fixed
+        return prefix, start, goal
+
+    def _staged(self, s: NED, g: NED, world: CollisionWorld,
+                deadline: float) -> tuple[list[NED], str] | PlanningFailure:
+        if world.motion_valid(s, g):
+            return [s, g], "straight"
+        # RRTConnect's first path is random in shape, its side of an obstacle a coin toss:
+        # several tries within the feasible budget, polished, and the shortest kept, pick
+        # the better side far more often than one, at a few ms each.
+        stage_end = min(deadline, time.perf_counter() + self.settings.feasible_budget_s)
+        found: list[list[NED]] = []
+        while len(found) < _FEASIBLE_TRIES:
+            left = stage_end - time.perf_counter()
+            if left <= 0 or (found and left < _MIN_TRY_S):
+                break
+            run = self._solve("rrt_connect", world, s, g, left, satisfice=True,
+                              range_m=min(self.settings.range_m, _FEASIBLE_RANGE_M))
+            if run.points is None:
+                break
+            found.append(self._polish(run.points, world))
+        if found:
+            return min(found, key=_length), "rrt_connect"
+        if not world.reachable(s, g):
+            return PlanningFailure(NO_PATH_FOUND, "the goal is cut off from the start")
+        run = self._solve(self.name, world, s, g, deadline - time.perf_counter(),
+                          satisfice=True)
+        if run.points is not None:
+            return self._polish(run.points, world), self.name
+        return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
+
+    def _thesis(self, s: NED, g: NED, world: CollisionWorld,
+                budget_s: float) -> tuple[list[NED], str] | PlanningFailure:
+        run = self._solve(self.name, world, s, g, budget_s, satisfice=False)
+        if run.points is not None:
+            return run.points, self.name
+        if run.timed_out and world.reachable(s, g):
+            return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
+        return PlanningFailure(NO_PATH_FOUND, f"{self.name} found no path")
+
+    def _polish(self, points: list[NED], world: CollisionWorld) -> list[NED]:
+        """Shortcut and corner-cut a planner's path; the raw one if that went wrong."""
+        smoothed = smooth(points, world.motion_valid)
+        return smoothed if world.path_valid(smoothed) else points
+
+    # -- OMPL -----------------------------------------------------------------------------
+
+    def _planner(self, name: str, si: ob.SpaceInformation, range_m: float) -> ob.Planner:
+        s = self.settings
+        if name == "rrt_connect":
+            p = og.RRTConnect(si)
+            p.setRange(range_m)
+        elif name == "informed_rrt_star":
+            p = og.InformedRRTstar(si)
+            p.setRange(range_m)
+            p.setRewireFactor(s.rewire_factor)
+        elif name == "bit_star":
+            p = og.BITstar(si)
+            p.setRewireFactor(s.rewire_factor)
+        elif name == "aorrtc":
+            p = og.AORRTC(si)
+            p.setRange(range_m)
+        else:
+            raise ValueError(f"not an OMPL planner: {name!r}")
+        return p
+
+    def _solve(self, name: str, world: CollisionWorld, start: NED, goal: NED,
+               budget_s: float, satisfice: bool, range_m: float | None = None) -> _Run:
+        """One SimpleSetup, built, solved and dropped. `satisfice` stops optimising
+        planners at their first exact path."""
+        if budget_s <= 0:
+            return _Run(None, timed_out=True)
+        space = ob.RealVectorStateSpace(3)
+        bounds = ob.RealVectorBounds(3)
+        for i in range(3):
+            bounds.setLow(i, float(world.bounds.lo[i]))
+            bounds.setHigh(i, float(world.bounds.hi[i]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+        ss.setStateValidityChecker(lambda st: world.valid_point(st[0], st[1], st[2]))
+        si = ss.getSpaceInformation()
+        si.setMotionValidator(_SegmentCheck(si, world))
+        extent = space.getMaximumExtent()
+        if extent > 0:
+            si.setStateValidityCheckingResolution(min(1.0, world.check_step_m / extent))
+        # si's states belong to Python (freed with their wrapper; si.freeState would free
+        # them twice); the space's allocState leaks one state per call.
+        a, b = si.allocState(), si.allocState()
+        for i in range(3):
+            a[i], b[i] = start[i], goal[i]
+        ss.setStartAndGoalStates(a, b)
+        objective = ob.PathLengthOptimizationObjective(si)
+        if satisfice:
+            objective.setCostThreshold(ob.Cost(math.inf))
+        ss.setOptimizationObjective(objective)
+        # AORRTC must be set up before it is deleted (it segfaults otherwise): setup() right
+        # after setPlanner, before anything can raise.
+        ss.setPlanner(self._planner(name, si, range_m or self.settings.range_m))
+        try:
+            ss.setup()
+            status = ss.solve(budget_s).getStatus()
+            points = None
+            if ss.haveExactSolutionPath():
+                points = self._exact_points(ss, si, world, start, goal, simplify=satisfice)
+            timed_out = status in (ob.PlannerStatus.TIMEOUT,
+                                   ob.PlannerStatus.APPROXIMATE_SOLUTION)
+            return _Run(points, timed_out)
+        finally:
+            ompl_log.drain()
+
+    @staticmethod
+    def _exact_points(ss: og.SimpleSetup, si: ob.SpaceInformation, world: CollisionWorld,
+                      start: NED, goal: NED, simplify: bool) -> list[NED] | None:
+        path = ss.getSolutionPath()
+        points = _states(path)
+        if simplify:
+            # OMPL's simplifier can return a path that "may slightly touch on an invalid
+            # region" (it says so in a warning): keep it only if it checks out.
+            simpler = og.PathSimplifier(si)
+            simpler.simplify(path, _SIMPLIFY_S)
+            simplified = _states(path)
+            if world.path_valid(simplified):
+                points = simplified
+        # AORRTC may report an exact zero-length path (start = goal as it sees it).
+        if (len(points) < 2 or _length(points) < _SAME_POINT_M
+                or math.dist(points[0], start) > _SAME_POINT_M
+                or math.dist(points[-1], goal) > _SAME_POINT_M):
+            return None
+        return points
+
+
+def _states(path: og.PathGeometric) -> list[NED]:
+    return [(float(st[0]), float(st[1]), float(st[2])) for st in path.getStates()]
+
+
+def _length(points: Sequence[NED]) -> float:
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))

@@ -1,0 +1,132 @@
+"""The planner process: the Replanner beside the MAVLink and perception processes.
+
+OMPL's solve holds the GIL for its whole budget, so planning gets its own process, like
+perception: the setpoint loop never waits for a plan. The daemon forwards each map export
+and the sequencer's requests and progress through one queue; updates come back through
+another. The process exits when the daemon dies, and clears its Python<->C++ references
+before exit so nanobind reports no leaks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import logging
+import multiprocessing as mp
+import os
+import queue
+from typing import Any
+
+from avoidd.clock import Clock
+from avoidd.config import Config
+from avoidd.mapping.snapshot import MapExport
+from avoidd.planning.base import NED
+from avoidd.planning.replanner import Update
+
+log = logging.getLogger(__name__)
+
+_WAIT_S = 0.01
+
+
+def planner_main(config: Config, inbox: mp.Queue, outbox: mp.Queue, stop, clock: Clock,
+                 log_level: str = "INFO") -> None:
+    logging.basicConfig(level=log_level, format="%(asctime)s %(levelname)s planner: "
+                                                "%(message)s")
+    from avoidd.planning.from_config import make_replanner
+    from avoidd.planning.ompl_log import route_ompl_log
+
+    route_ompl_log()
+    replanner = make_replanner(config)
+    parent = os.getppid()
+    try:
+        while not stop.is_set():
+            if os.getppid() != parent:
+                log.warning("the daemon is gone: the planner stops")
+                break
+            _drain(inbox, replanner)
+            for update in replanner.step(clock.now()):
+                with contextlib.suppress(queue.Full):
+                    outbox.put_nowait(update)
+    finally:
+        replanner.close()
+        del replanner
+        gc.collect()
+
+
+def _drain(inbox: mp.Queue, replanner: Any) -> None:
+    """Apply every message waiting (blocking briefly for the first): the newest map and
+    progress win, requests and cancels apply in order."""
+    try:
+        messages = [inbox.get(timeout=_WAIT_S)]
+    except queue.Empty:
+        return
+    while True:
+        try:
+            messages.append(inbox.get_nowait())
+        except queue.Empty:
+            break
+    for kind, *args in messages:
+        if kind == "map":
+            replanner.on_map(*args)
+        elif kind == "request":
+            replanner.request(*args)
+        elif kind == "cancel":
+            replanner.cancel()
+        elif kind == "progress":
+            replanner.progress(*args)
+
+
+class PlannerProcess:
+    """The daemon's PlanningPort: sends to the planner process, never blocks."""
+
+    def __init__(self, config: Config, clock: Clock, log_level: str = "INFO") -> None:
+        ctx = mp.get_context("spawn")
+        self._inbox: mp.Queue = ctx.Queue(maxsize=64)
+        self._outbox: mp.Queue = ctx.Queue(maxsize=64)
+        self._stop = ctx.Event()
+        self._proc = ctx.Process(target=planner_main, name="avoidd-planner", daemon=True,
+                                 args=(config, self._inbox, self._outbox, self._stop, clock,
+                                       log_level))
+
+    def start(self) -> None:
+        self._proc.start()
+
+    @property
+    def alive(self) -> bool:
+        return self._proc.is_alive()
+
+    def _send(self, *message: object) -> None:
+        try:
+            self._inbox.put_nowait(message)
+        except queue.Full:
+            log.warning("planner busy: dropped a %s message", message[0])
+
+    def submit_map(self, export: MapExport, now: float) -> None:
+        self._send("map", export)
+
+    def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None:
+        self._send("request", leg_id, start, goal)
+
+    def cancel(self) -> None:
+        self._send("cancel")
+
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
+        self._send("progress", reference, vehicle, velocity)
+
+    def ready(self, now: float) -> bool:
+        return not self._outbox.empty()
+
+    def poll(self, now: float) -> list[Update]:
+        updates = []
+        while True:
+            try:
+                updates.append(self._outbox.get_nowait())
+            except queue.Empty:
+                return updates
+
+    def stop(self, timeout_s: float = 3.0) -> None:
+        self._stop.set()
+        self._proc.join(timeout_s)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(1.0)

@@ -1,0 +1,298 @@
+"""Keep the current leg's path safe as the map changes: the planning service's whole logic.
+
+Sans-I/O: the sequencer asks for a leg (`request`), reports where its reference and the
+vehicle are (`progress`), map exports arrive (`on_map`), and `step(now)` does the pending
+work and returns what changed. On every map update the remaining path is re-checked within a
+look-ahead; blocked, or the vehicle strayed, means a new path from the current setpoint.
+A fast safe path goes out first and a refined one may follow, so a replan never waits for the
+optimiser. Each path also carries how far along it space is seen free, which caps the
+vehicle's speed so it can always stop before unseen space. The same object runs inline in
+the in-memory simulator and inside the planner process of the daemon.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from avoidd.mapping.snapshot import MapExport
+from avoidd.planning.base import NED, Path, Planner, PlanningFailure
+from avoidd.planning.collision import Bounds, CollisionWorld
+from avoidd.planning.polyline import cut, length, point_at, project
+from avoidd.planning.settings import PlannerSettings
+from avoidd.planning.state_box import state_box
+
+_PARTIAL_REPLAN_S = 1.0  # a path to an intermediate goal is extended this often
+_GOAL_MATCH_M = 0.3
+_NEAR_MARGIN_M = 1.0
+_COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
+_COMMIT_CLEAR_M = 0.6
+
+
+@dataclass(frozen=True)
+class ReplanSettings:
+    planner: PlannerSettings
+    lookahead_m: float = 12.0
+    stray_m: float = 1.0
+    max_accel_m_s2: float = 2.0
+    cruise_speed_m_s: float = 3.0
+    airframe_half_m: tuple[float, float, float] = (0.3, 0.3, 0.15)
+    plan_budget_s: float = 0.08  # feasible stage (or the whole solve in thesis mode)
+    refine_budget_s: float = 0.25
+
+
+@dataclass(frozen=True)
+class PathUpdate:
+    """A new path for leg `leg_id`. `final` is False when it ends at an intermediate goal;
+    `map_t_s` is the map it was planned on (None without a map)."""
+
+    leg_id: int
+    path_id: int
+    path: Path
+    reason: str  # new | blocked | strayed | extended | refined
+    seen_free_m: float
+    final: bool
+    map_t_s: float | None
+    compute_ms: float
+
+
+@dataclass(frozen=True)
+class FreeUpdate:
+    """Space along path `path_id` is seen free up to `seen_free_m` of arc length."""
+
+    leg_id: int
+    path_id: int
+    seen_free_m: float
+    map_t_s: float
+    blocked: bool = False  # an obstacle is on the path: a new one is being planned
+
+
+@dataclass(frozen=True)
+class PlanFailed:
+    leg_id: int
+    failure: PlanningFailure
+    map_t_s: float | None
+
+
+Update = PathUpdate | FreeUpdate | PlanFailed
+
+
+@dataclass
+class _Leg:
+    leg_id: int
+    goal: NED
+    start: NED
+    path: Path | None = None
+    path_id: int = 0
+    final: bool = False
+    refine: bool = False
+    failed: bool = False
+    planned_s: float = -math.inf
+
+
+WorldBuilder = Callable[[MapExport, Bounds, np.ndarray, float], CollisionWorld]
+
+
+class Replanner:
+    def __init__(self, settings: ReplanSettings, planner: Planner, needs_map: bool = True,
+                 build_world: WorldBuilder | None = None) -> None:
+        """`build_world(export, bounds, near_center, near_radius_m)`: the collision world of a
+        map; CollisionWorld.from_export unless given (tests pass their own)."""
+        self.settings = settings
+        self.planner = planner
+        self.needs_map = needs_map
+        self._build = build_world or self._collision_world
+        self.world: CollisionWorld | None = None
+        self._export: MapExport | None = None
+        self._leg: _Leg | None = None
+        self._reference: NED | None = None
+        self._vehicle: NED | None = None
+        self._speed = 0.0
+        self._next_path_id = 1
+        self.world_ms: list[float] = []
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def request(self, leg_id: int, start: NED, goal: NED) -> None:
+        """Plan leg `leg_id` from `start` to `goal` (replacing any previous leg)."""
+        self._leg = _Leg(leg_id, tuple(goal), tuple(start))
+        self._reference = self._vehicle = tuple(start)
+
+    def cancel(self) -> None:
+        self._leg = None
+
+    def progress(self, reference: NED, vehicle: NED, velocity: NED) -> None:
+        self._reference, self._vehicle = tuple(reference), tuple(vehicle)
+        self._speed = math.hypot(*velocity)
+
+    def on_map(self, export: MapExport) -> None:
+        self._export = export
+
+    def close(self) -> None:
+        """Drop the world and the planner (OMPL objects) so nothing outlives the process."""
+        self.world = None
+        self._leg = None
+        close = getattr(self.planner, "close", None)
+        if close is not None:
+            close()
+
+    # -- work ----------------------------------------------------------------------------------
+
+    def step(self, now: float) -> list[Update]:
+        """Do what is pending: rebuild the world from a new map, re-check or plan the leg,
+        refine a fresh path. `now` only paces the extension of partial paths."""
+        fresh_map = self._export is not None
+        leg = self._leg
+        if leg is None:
+            self._export = None
+            return []
+        if fresh_map:
+            self._build_world(leg)
+        if self.needs_map and self.world is None:
+            return []
+        if leg.path is None:
+            if leg.failed and not fresh_map:
+                return []
+            return self._plan(leg, "new", now)
+        if fresh_map or not leg.final:
+            update = self._recheck(leg, now, fresh_map)
+            if update:
+                return update
+        if leg.refine:
+            leg.refine = False
+            return self._refine(leg)
+        return []
+
+    def _build_world(self, leg: _Leg) -> None:
+        export, self._export = self._export, None
+        assert export is not None
+        s = self.settings
+        here = self._vehicle or leg.start
+        bounds = state_box(self._reference or here, leg.goal, s.planner)
+        speed = max(self._speed, s.cruise_speed_m_s)
+        near = speed * speed / (2.0 * s.max_accel_m_s2) + _NEAR_MARGIN_M
+        started = time.perf_counter()
+        self.world = self._build(export, bounds, np.asarray(here, float), near)
+        self.world_ms.append((time.perf_counter() - started) * 1000.0)
+
+    def _collision_world(self, export: MapExport, bounds: Bounds, near_center: np.ndarray,
+                         near_radius_m: float) -> CollisionWorld:
+        s = self.settings
+        return CollisionWorld.from_export(
+            export, bounds=bounds, half_extents=np.asarray(s.planner.half_extents_yawfree),
+            near_half_extents=_yawfree(s.airframe_half_m), near_center=near_center,
+            near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m)
+
+    def _recheck(self, leg: _Leg, now: float, fresh_map: bool) -> list[Update]:
+        assert leg.path is not None
+        s = self.settings
+        points = leg.path.points
+        s_ref, _ = project(points, self._reference or leg.start)
+        # The reference leads the vehicle along the path; off the path is what counts.
+        _, off = project(cut(points, max(0.0, s_ref - s.stray_m * 4)), self._vehicle or
+                         leg.start)
+        if off > s.stray_m:
+            return self._plan(leg, "strayed", now, start=self._vehicle)
+        if not leg.final and now - leg.planned_s >= _PARTIAL_REPLAN_S:
+            return self._plan(leg, "extended", now, keep_on_failure=True,
+                              prefix=self._committed(points, s_ref))
+        if not fresh_map or self.world is None:
+            return []
+        remaining = cut(points, s_ref)
+        blocked = self.world.first_blocked_m(remaining, max_m=s.lookahead_m)
+        if blocked is not None:
+            brake = FreeUpdate(leg.leg_id, leg.path_id, s_ref + max(0.0, blocked - 0.3),
+                               self._map_t(), blocked=True)
+            prefix = self._committed(points, s_ref, blocked)
+            return [brake, *self._plan(leg, "blocked", now, prefix=prefix)]
+        free = s_ref + self.world.seen_free_m(remaining)
+        return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t())]
+
+    def _committed(self, points: tuple[NED, ...], s_ref: float,
+                   blocked_m: float | None = None) -> list[NED]:
+        """The stretch of the current path the vehicle keeps flying while the new one is
+        planned, from the reference on: what the speed covers in `_COMMIT_S`, never closer
+        than `_COMMIT_CLEAR_M` to what blocks it. A new path that began at the reference
+        could start behind a vehicle that kept moving, or turn where it cannot."""
+        ahead = self._speed * _COMMIT_S
+        if blocked_m is not None:
+            ahead = min(ahead, blocked_m - _COMMIT_CLEAR_M)
+        if ahead <= 0.05:
+            return [point_at(points, s_ref)]
+        return cut(points, s_ref)[:1] + _between(points, s_ref, s_ref + ahead)
+
+    def _plan(self, leg: _Leg, reason: str, now: float, start: NED | None = None,
+              keep_on_failure: bool = False, prefix: list[NED] | None = None) -> list[Update]:
+        if prefix is None:
+            prefix = [tuple(start or self._reference or leg.start)]
+        started = time.perf_counter()
+        result = self.planner.plan(prefix[-1], leg.goal, self.world,
+                                   self.settings.plan_budget_s)
+        if not isinstance(result, PlanningFailure) and len(prefix) > 1:
+            result = Path(tuple(prefix[:-1]) + result.points, source=result.source,
+                          compute_ms=result.compute_ms)
+        compute_ms = (time.perf_counter() - started) * 1000.0
+        leg.planned_s = now
+        if isinstance(result, PlanningFailure):
+            if keep_on_failure and leg.path is not None:
+                return []
+            leg.path = None
+            leg.failed = True
+            return [PlanFailed(leg.leg_id, result, self._map_t())]
+        leg.failed = False
+        if keep_on_failure and leg.path is not None and \
+                math.dist(result.goal, leg.goal) >= math.dist(leg.path.goal, leg.goal) - 0.5:
+            return []  # extending got no closer to the goal: keep flying the current path
+        leg.refine = result.source not in ("straight", self.planner.name)
+        return [self._install(leg, result, reason, compute_ms)]
+
+    def _refine(self, leg: _Leg) -> list[Update]:
+        """A shorter path from the committed point on, which the vehicle has not reached."""
+        assert leg.path is not None
+        started = time.perf_counter()
+        points = leg.path.points
+        s_ref, _ = project(points, self._reference or leg.start)
+        prefix = self._committed(points, s_ref)
+        s_commit = s_ref + length(prefix)
+        tail = Path(tuple(cut(points, s_commit)), source=leg.path.source)
+        better = self.planner.refine(tail, self.world, self.settings.refine_budget_s)
+        if better is None:
+            return []
+        path = Path(tuple(prefix[:-1]) + better.points, source=better.source)
+        return [self._install(leg, path, "refined", (time.perf_counter() - started) * 1e3)]
+
+    def _install(self, leg: _Leg, path: Path, reason: str, compute_ms: float) -> PathUpdate:
+        leg.path = path
+        leg.path_id = self._next_path_id
+        self._next_path_id += 1
+        # A goal repaired out of an obstacle counts as reached where the repair put it.
+        leg.final = math.dist(path.goal, leg.goal) <= max(
+            _GOAL_MATCH_M, self.settings.planner.repair_radius_m + _GOAL_MATCH_M)
+        free = self.world.seen_free_m(path.points) if self.world is not None else math.inf
+        return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
+                          self._map_t(), compute_ms)
+
+    def _map_t(self) -> float | None:
+        return self.world.map_t_s if self.world is not None else None
+
+
+def _between(points: tuple[NED, ...], s0: float, s1: float) -> list[NED]:
+    """The polyline's vertices strictly between arc lengths s0 and s1, then the point at
+    s1 (its start, at s0, is left to the caller)."""
+    out: list[NED] = []
+    walked = 0.0
+    for a, b in zip(points, points[1:]):
+        walked += math.dist(a, b)
+        if s0 < walked < s1:
+            out.append(tuple(b))
+    return out + [point_at(points, s1)]
+
+
+def _yawfree(half: tuple[float, float, float]) -> np.ndarray:
+    """Half extents of a box's footprint over every yaw (the drone turns along its path)."""
+    r = math.hypot(half[0], half[1])
+    return np.array([r, r, half[2]])

@@ -1,0 +1,72 @@
+"""How the sequencer talks to planning, wherever it runs: ask for a leg, report progress,
+collect updates. `InlinePlanning` runs the Replanner in the caller's process; the in-memory
+simulator uses it with `simulate_compute=True`, so a plan that took 40 ms of wall time
+reaches the vehicle 40 ms of simulated time later, as it would from the planner process."""
+
+from __future__ import annotations
+
+import time
+from typing import Protocol
+
+from avoidd.mapping.snapshot import MapExport
+from avoidd.planning.base import NED
+from avoidd.planning.replanner import Replanner, Update
+
+
+class PlanningPort(Protocol):
+    def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None: ...
+    def cancel(self) -> None: ...
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None: ...
+    def poll(self, now: float) -> list[Update]: ...
+    def ready(self, now: float) -> bool: ...
+
+
+class InlinePlanning:
+    def __init__(self, replanner: Replanner, simulate_compute: bool = False) -> None:
+        self.replanner = replanner
+        self.simulate_compute = simulate_compute
+        self._busy_until = -1.0
+        self._pending: list[Update] = []
+        self.compute_s_total = 0.0
+
+    def submit_map(self, export: MapExport, now: float) -> None:
+        """A new map: work on it now, as the planner process would on its arrival."""
+        self.replanner.on_map(export)
+        self._work(now)
+
+    def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None:
+        self.replanner.request(leg_id, start, goal)
+        self._work(now)
+
+    def cancel(self) -> None:
+        self.replanner.cancel()
+        self._pending = []
+
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
+        self.replanner.progress(reference, vehicle, velocity)
+
+    def ready(self, now: float) -> bool:
+        """Updates wait to be collected (the caller may act on them before its next tick)."""
+        return bool(self._pending) and now >= self._busy_until
+
+    def poll(self, now: float) -> list[Update]:
+        if now < self._busy_until:
+            return []
+        out, self._pending = self._pending, []
+        self._work(now)
+        if not self.simulate_compute:
+            out, self._pending = out + self._pending, []
+        return out
+
+    def _work(self, now: float) -> None:
+        """Run the Replanner once if it is free; with `simulate_compute` it stays busy, and
+        its results wait, for the wall time the work took."""
+        if now < self._busy_until:
+            return
+        started = time.perf_counter()
+        updates = self.replanner.step(now)
+        spent = time.perf_counter() - started
+        self.compute_s_total += spent
+        if self.simulate_compute:
+            self._busy_until = now + spent
+        self._pending.extend(updates)

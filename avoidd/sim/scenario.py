@@ -1,0 +1,205 @@
+"""One scenario run: a shipped world and its mission, varied by a seed, flown in memory with
+the simulated camera, perception and planning on board, then judged against the true world.
+
+The scenario suite (bench/scenarios.py) and the avoidance tests both fly through here, so a
+test's flight is exactly a suite run. Seeds vary the obstacles (each moves on its own, which
+also moves the start relative to them), the goal, GPS noise and wind.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avoidd.config import Config, default_config
+from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
+from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
+from avoidd.mission.wpl import read_wpl
+from avoidd.planning.from_config import airframe_half_m
+from avoidd.sim.assessment import clearance, horizontal_length_m
+from avoidd.sim.in_memory import Flight, FlightError, make_flight
+from avoidd.sim.jitter import jitter_world
+from avoidd.sim.optimum import optimum_path
+from avoidd.sim.options import SimOptions
+from avoidd.sim.route import mission_route
+from avoidd.sim.track import TrackSample
+from avoidd.sim.world import World
+from avoidd.sim.world_file import parse_world_file
+
+ROOT = Path(__file__).resolve().parents[2]
+WORLDS = ("single_obstacle", "walking_people", "dense_field", "narrow_corridor",
+          "factory_line")
+_NAV_WAYPOINT = 16
+
+
+@dataclass(frozen=True)
+class Scenario:
+    world: str
+    seed: int
+    mode: str = "smooth"  # smooth | thesis
+    obstacle_jitter_m: float = 0.3
+    goal_jitter_m: float = 0.5
+    noise: bool = True  # GPS noise and wind, varied by the seed
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    finished: bool
+    collided: bool
+    min_clearance_m: float
+    flown_m: float
+    optimum_m: float
+    mission_s: float
+    replans: int
+    failures: int
+    latencies_ms: list[float]
+    cpu_s: float
+    wall_s: float
+    sim_s: float
+    texts: list[str]
+    track: list[TrackSample] = field(repr=False)
+    paths: list[tuple[float, tuple, str]] = field(repr=False)
+    waypoints: list[tuple[float, float, float]] = field(repr=False)
+    optimum_points: list[tuple[float, float, float]] = field(repr=False)
+    world: World = field(repr=False)
+    error: str = ""
+
+    @property
+    def path_ratio(self) -> float:
+        return self.flown_m / self.optimum_m if self.optimum_m > 0 else math.nan
+
+    @property
+    def replan_p95_ms(self) -> float:
+        return _p95(self.latencies_ms)
+
+
+def scenario_config(mode: str, base: Config | None = None) -> Config:
+    """The daemon's config for a suite run: the shipped defaults in `mode`, and the D435's
+    640x360 mode (fewer pixels to render; the pipeline decimates to 320x180 anyway)."""
+    config = base or default_config()
+    camera = dataclasses.replace(config.camera, width=640, height=360, fx=320.0, fy=320.0,
+                                 cx=320.0, cy=180.0)
+    return dataclasses.replace(config, camera=camera,
+                               guidance=dataclasses.replace(config.guidance, mode=mode))
+
+
+def scenario_options(scenario: Scenario, home: GeoPoint) -> SimOptions:
+    seed = scenario.seed
+    if not scenario.noise:
+        return SimOptions(home=home, ekf_ready_s=2.0, track_rate_hz=50.0, seed=seed)
+    return SimOptions(home=home, ekf_ready_s=2.0, position_noise_m=0.02 * (seed % 3),
+                      wind_speed_m_s=1.0 * (seed % 4), wind_from_deg=(67.0 * seed) % 360,
+                      gust_m_s=0.3 * (seed % 4), track_rate_hz=50.0, seed=seed)
+
+
+def load_scenario(scenario: Scenario) -> tuple[World, list[MissionItem]]:
+    """The world and mission of `scenario`, varied by its seed (seed 0 of a world with no
+    jitter asked for is the shipped layout)."""
+    rng = np.random.default_rng(1000 + scenario.seed)
+    spec = parse_world_file(ROOT / "worlds" / f"{scenario.world}.yaml")
+    spec = jitter_world(spec, rng, scenario.obstacle_jitter_m)
+    items = read_wpl(ROOT / "missions" / f"{scenario.world}.waypoints")
+    return World(spec), _jitter_goal(items, spec.home, rng, scenario.goal_jitter_m)
+
+
+def _jitter_goal(items: list[MissionItem], home: GeoPoint, rng: np.random.Generator,
+                 radius_m: float) -> list[MissionItem]:
+    """The last waypoint moved horizontally by up to `radius_m` (uniform over a disc)."""
+    last = max((i for i, it in enumerate(items)
+                if it.command == _NAV_WAYPOINT and it.frame in GLOBAL_FRAMES and it.seq > 0),
+               default=None)
+    if last is None or radius_m <= 0:
+        return items
+    r, a = radius_m * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+    item = items[last]
+    n, e, _ = geo_to_ned(home, GeoPoint(item.lat_deg, item.lon_deg, home.alt_m))
+    moved = ned_to_geo(home, n + r * math.cos(a), e + r * math.sin(a), 0.0)
+    out = list(items)
+    out[last] = dataclasses.replace(item, x=round(moved.lat_deg * 1e7),
+                                    y=round(moved.lon_deg * 1e7))
+    return out
+
+
+def run_scenario(scenario: Scenario, *, config: Config | None = None,
+                 camera_fps: float = 15.0, timeout_s: float = 240.0) -> RunResult:
+    """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it."""
+    world, items = load_scenario(scenario)
+    config = scenario_config(scenario.mode, config)
+    options = scenario_options(scenario, world.spec.home)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps)
+    error = ""
+    try:
+        flight.upload(items)
+        flight.start()
+        flight.fly_to_end(timeout_s)
+    except FlightError as err:
+        error = str(err)
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    return judge(scenario, flight, items, config, error, cpu, wall)
+
+
+def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: Config,
+          error: str, cpu_s: float, wall_s: float) -> RunResult:
+    world = flight.world
+    assert world is not None
+    track = list(flight.sim.track)
+    p = config.planning
+    seen = clearance(track, world, airframe_half_m(config))
+    route = mission_route(items, flight.sim.options.home)
+    legs = _flown_legs(route)
+    # The optimum keeps the clearance the planner keeps: the drone box over every yaw.
+    optimum = optimum_path(world, legs, math.hypot(p.box_x_m, p.box_y_m) / 2)
+    flown, mission_s = _flown(track, legs)
+    log = flight.companion.sequencer.log
+    return RunResult(
+        scenario=scenario, finished=not error, collided=seen.collided,
+        min_clearance_m=seen.min_m, flown_m=flown, optimum_m=optimum.length_m,
+        mission_s=mission_s, replans=log.replans, failures=log.failures,
+        latencies_ms=[x * 1000.0 for x in log.latencies_s], cpu_s=cpu_s, wall_s=wall_s,
+        sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
+        waypoints=legs, optimum_points=list(optimum.points), world=world, error=error)
+
+
+def _flown_legs(route: list) -> list[tuple[float, float, float]]:
+    """The horizontal part of the mission: from the take-off top to the last waypoint
+    (home and the touchdown are left out; a climb in place is not a leg)."""
+    pts = [tuple(map(float, p)) for p in route]
+    inner = pts[1:-1] if len(pts) > 2 else pts
+    return inner or pts
+
+
+def _flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
+    """(horizontal length flown from the take-off top to the last waypoint, seconds from
+    arming to arriving there)."""
+    if not track or len(legs) < 2:
+        return math.nan, math.nan
+    pos = np.array([(s.north_m, s.east_m) for s in track])
+    first, last = np.asarray(legs[0][:2]), np.asarray(legs[-1][:2])
+    armed = next((i for i, s in enumerate(track) if s.armed), 0)
+    d_first = np.linalg.norm(pos - first, axis=1)
+    start = armed + int(np.argmin(d_first[armed:]))
+    d_last = np.linalg.norm(pos[start:] - last, axis=1)
+    near = np.nonzero(d_last <= 0.5)[0]
+    end = start + (int(near[0]) if len(near) else int(np.argmin(d_last)))
+    length = horizontal_length_m(track[start:end + 1])
+    return length, track[end].t_s - track[armed].t_s
+
+
+def _p95(values: list[float]) -> float:
+    if not values:
+        return math.nan
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, math.ceil(0.95 * len(ordered)) - 1)]
+
+
+def median(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return statistics.median(finite) if finite else math.nan

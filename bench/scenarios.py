@@ -1,0 +1,171 @@
+"""The scenario suite: every shipped world with its mission, several seeds, flown in memory
+with the simulated camera, perception and planning on board, in our mode and in the thesis's
+stop-and-go mode on the same seeds, judged against the true world.
+
+Run: .venv/bin/python bench/scenarios.py [--quick] [--seeds N] [--jobs J] [--out DIR]
+Per run it prints collision, minimum clearance of the airframe, flown path over the optimum
+(a visibility graph on the true world, for the drone box over every yaw), mission time,
+replans and their latency (map change to the first setpoint of the new path), and CPU; then
+a summary of both modes side by side, and a PNG per run in --out. Figures are measured on
+this machine in one run, not asserted. The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, run_scenario  # noqa: E402
+from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
+
+THESIS_FIGURES = "thesis"
+COLUMNS = [
+    ("world", "world", "s"), ("seed", "seed", "d"), ("mode", "mode", "s"),
+    ("ok", "done", "s"), ("collided", "hit", "s"), ("clear", "clear m", ".2f"),
+    ("ratio", "path/opt", ".3f"), ("mission", "mission s", ".1f"), ("replans", "replans", "d"),
+    ("p50", "replan p50 ms", ".0f"), ("p95", "replan p95 ms", ".0f"),
+    ("cpu", "cpu/sim", ".2f"), ("wall", "wall s", ".1f"),
+]
+
+
+def _row(r: RunResult) -> dict:
+    lat = sorted(r.latencies_ms)
+    return {
+        "world": r.scenario.world, "seed": r.scenario.seed, "mode": r.scenario.mode,
+        "ok": "yes" if r.finished else "NO", "collided": "HIT" if r.collided else "-",
+        "clear": r.min_clearance_m, "ratio": r.path_ratio, "mission": r.mission_s,
+        "replans": r.replans, "p50": lat[len(lat) // 2] if lat else math.nan,
+        "p95": r.replan_p95_ms, "cpu": r.cpu_s / max(r.sim_s, 1e-9), "wall": r.wall_s,
+    }
+
+
+def _run(job: tuple[Scenario, str | None]) -> RunResult:
+    scenario, out = job
+    result = run_scenario(scenario)
+    if out is not None:
+        s = scenario
+        kinds = ["planned" if reason == "new" else "replanned" for _, _, reason in result.paths]
+        write_run_png(Path(out) / f"{s.world}_{s.seed}_{s.mode}.png", world=result.world,
+                      track=result.track, waypoints_ned=result.waypoints,
+                      paths=[(t, pts, k) for (t, pts, _), k in zip(result.paths, kinds)],
+                      title=f"{s.world} seed {s.seed} ({s.mode})",
+                      optimum_points=result.optimum_points)
+    result.world = None  # type: ignore[assignment]  # open3d scenes do not cross processes
+    return result
+
+
+def _one_process_per_core() -> None:
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="one seed per world")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds per world (default 10)")
+    parser.add_argument("--worlds", default=",".join(WORLDS))
+    parser.add_argument("--modes", default="smooth,thesis")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="runs in parallel (each in its own process); 1 keeps latencies "
+                             "honest on a 2-core machine")
+    parser.add_argument("--out", type=Path, default=Path("out/scenarios"))
+    parser.add_argument("--no-png", action="store_true")
+    args = parser.parse_args()
+    _one_process_per_core()
+    seeds = 1 if args.quick else args.seeds
+    worlds = [w for w in args.worlds.split(",") if w]
+    modes = [m for m in args.modes.split(",") if m]
+    unknown = sorted(set(worlds) - set(WORLDS))
+    if unknown:
+        parser.error(f"--worlds: unknown {', '.join(unknown)}; known: {', '.join(WORLDS)}")
+    out = None if args.no_png else str(args.out)
+    if out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [(Scenario(w, seed, mode), out) for seed in range(seeds) for w in worlds
+            for mode in modes]
+    started = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        results = []
+        for r in pool.map(_run, jobs):
+            results.append(r)
+            row = _row(r)
+            print(f"  {row['world']:<16} seed {row['seed']:>2} {row['mode']:<6} "
+                  f"{'ok' if r.finished else 'UNFINISHED'} clear {r.min_clearance_m:5.2f} m "
+                  f"ratio {r.path_ratio:5.3f} mission {r.mission_s:5.1f} s "
+                  f"replans {r.replans:2d}{'  ' + r.error if r.error else ''}", flush=True)
+    print()
+    print(format_table([_row(r) for r in results], COLUMNS))
+    summary = _summary(results)
+    print()
+    print(_side_by_side(results))
+    print(f"\nsuite wall time {time.perf_counter() - started:.0f} s; PNGs in {args.out}"
+          if out else "")
+    print(json.dumps(summary))
+    return 0
+
+
+def _side_by_side(results: list[RunResult]) -> str:
+    rows = []
+    for world in dict.fromkeys(r.scenario.world for r in results):
+        row: dict = {"world": world}
+        for mode in ("smooth", "thesis"):
+            mine = [r for r in results if r.scenario.world == world and r.scenario.mode == mode]
+            if not mine:
+                continue
+            row[f"{mode}_hits"] = sum(r.collided for r in mine)
+            row[f"{mode}_done"] = f"{sum(r.finished for r in mine)}/{len(mine)}"
+            row[f"{mode}_clear"] = min(r.min_clearance_m for r in mine)
+            row[f"{mode}_time"] = median([r.mission_s for r in mine])
+            row[f"{mode}_ratio"] = median([r.path_ratio for r in mine])
+        rows.append(row)
+    columns = [("world", "world", "s")]
+    for mode in ("smooth", "thesis"):
+        columns += [(f"{mode}_done", f"{mode} done", "s"), (f"{mode}_hits", "hits", "d"),
+                    (f"{mode}_clear", "min clear m", ".2f"),
+                    (f"{mode}_time", "median s", ".1f"), (f"{mode}_ratio", "path/opt", ".3f")]
+    present = [c for c in columns if any(c[0] in row for row in rows)]
+    for row in rows:
+        for key, _, _ in present:
+            row.setdefault(key, math.nan)
+    return format_table(rows, present)
+
+
+def _summary(results: list[RunResult]) -> dict:
+    ours = [r for r in results if r.scenario.mode == "smooth"]
+    thesis = {(r.scenario.world, r.scenario.seed): r for r in results
+              if r.scenario.mode == "thesis"}
+    latencies = sorted(x for r in ours for x in r.latencies_ms)
+    ratios = [r.mission_s / thesis[(r.scenario.world, r.scenario.seed)].mission_s
+              for r in ours if (r.scenario.world, r.scenario.seed) in thesis
+              and r.finished and thesis[(r.scenario.world, r.scenario.seed)].finished]
+    p95 = latencies[min(len(latencies) - 1, math.ceil(0.95 * len(latencies)) - 1)] \
+        if latencies else math.nan
+    return {
+        "runs": len(ours),
+        "finished": sum(r.finished for r in ours),
+        "collisions": sum(r.collided for r in ours),
+        "min_clearance_m": round(min((r.min_clearance_m for r in ours), default=math.nan), 3),
+        "replans": sum(r.replans for r in ours),
+        "replan_p50_ms": round(latencies[len(latencies) // 2], 1) if latencies else None,
+        "replan_p95_ms": round(p95, 1) if latencies else None,
+        "path_ratio_median": round(median([r.path_ratio for r in ours]), 3),
+        "mission_s_median": round(median([r.mission_s for r in ours]), 2),
+        "thesis_runs": len(thesis),
+        "thesis_collisions": sum(r.collided for r in thesis.values()),
+        "thesis_mission_s_median": round(median([r.mission_s for r in thesis.values()]), 2),
+        "time_ratio_vs_thesis_median": round(median(ratios), 3) if ratios else None,
+        "cpu_per_sim_s_median": round(median([r.cpu_s / max(r.sim_s, 1e-9) for r in ours]), 3),
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(main())

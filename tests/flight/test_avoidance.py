@@ -1,0 +1,144 @@
+"""Avoidance end to end, in memory: the simulated D435, the real perception pipeline, the
+OMPL planner and the guidance fly missions through the shipped worlds, judged against the
+true geometry (never the map)."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avoidd.config import default_config
+from avoidd.geo import ned_to_geo
+from avoidd.mavlink.codec import mavlink
+from avoidd.mission.items import MissionItem
+from avoidd.planning.from_config import airframe_half_m
+from avoidd.sim.assessment import airborne, clearance
+from avoidd.sim.in_memory import make_flight
+from avoidd.sim.scenario import WORLDS, Scenario, run_scenario, scenario_config
+from avoidd.sim.world import World
+from avoidd.sim.world_file import parse_world_text
+
+MARGIN_M = default_config().planning.margin_m
+HOME = (45.0628, 7.6590, 240.0)
+
+
+@pytest.mark.parametrize("world", WORLDS)
+def test_each_shipped_world_flies_without_collision_keeping_the_margin(world: str) -> None:
+    result = run_scenario(Scenario(world, seed=0))
+    assert result.finished, (result.error, result.texts)
+    assert not result.collided
+    assert result.min_clearance_m >= MARGIN_M, (result.min_clearance_m, result.texts)
+    assert result.path_ratio < 1.5, result.path_ratio
+
+
+def test_the_walking_people_never_touch_the_drone_on_other_seeds() -> None:
+    for seed in (1, 2):
+        result = run_scenario(Scenario("walking_people", seed=seed))
+        assert result.finished and not result.collided, (seed, result.texts)
+        assert result.min_clearance_m > 0.0
+
+
+def _items(waypoints_ned: list[tuple[float, float]], alt_m: float) -> list[MissionItem]:
+    from avoidd.geo import GeoPoint
+
+    home = GeoPoint(*HOME)
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    items = [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT,
+                         x=round(HOME[0] * 1e7), y=round(HOME[1] * 1e7), z=HOME[2]),
+             MissionItem(1, rel, mavlink.MAV_CMD_NAV_TAKEOFF, z=alt_m)]
+    for n, e in waypoints_ned:
+        g = ned_to_geo(home, n, e, 0.0)
+        items.append(MissionItem(len(items), rel, mavlink.MAV_CMD_NAV_WAYPOINT,
+                                 x=round(g.lat_deg * 1e7), y=round(g.lon_deg * 1e7), z=alt_m))
+    items.append(MissionItem(len(items), rel, mavlink.MAV_CMD_NAV_LAND))
+    return items
+
+
+def _world(obstacles: str, tmp_path: Path) -> World:
+    text = f"""
+    name: test
+    home: {{lat_deg: {HOME[0]}, lon_deg: {HOME[1]}, alt_m: {HOME[2]}}}
+    floor: true
+    obstacles:
+    {textwrap.indent(textwrap.dedent(obstacles).strip(), '  ')}
+    """
+    return World(parse_world_text(textwrap.dedent(text), tmp_path / "test.yaml"))
+
+
+def _fly(world: World, items: list[MissionItem], until=None, timeout_s: float = 120.0):
+    f = make_flight(config=scenario_config("smooth"), world=world)
+    f.upload(items)
+    f.start()
+    if until is None:
+        f.fly_to_end(timeout_s)
+    else:
+        f.harness.run_until(lambda: until(f), timeout_s)
+    return f
+
+
+def test_an_obstacle_that_appears_across_the_path_forces_a_replan_and_a_detour(tmp_path):
+    # A wall across the straight line 9 m north: beyond the 5 m obstacle range at the start,
+    # so the first path is straight, and the wall appears in the map on the way.
+    world = _world("""
+    - {type: box, center_ned: [9.0, 0.0, -1.5], size_m: [0.4, 4.0, 3.0], yaw_deg: 0}
+    """, tmp_path)
+    f = _fly(world, _items([(16.0, 0.0)], 2.0))
+    log = f.companion.sequencer.log
+    assert log.replans >= 1 and any(reason == "blocked" for _, _, reason in log.paths)
+    first = log.paths[0][1]
+    assert max(abs(p[1]) for p in first) < 0.5  # the first plan went straight
+    track = airborne(f.sim.track)
+    passing = [s for s in track if 8.0 < s.north_m < 10.0]
+    assert passing and min(abs(s.east_m) for s in passing) > 2.0 + 0.3  # around the wall
+    seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
+    assert seen.min_m >= MARGIN_M
+    assert "avoidd: mission finished" in f.texts() or f.sim.truth.landed
+
+
+def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
+    # The goal sits inside a closed room: no path exists.
+    world = _world("""
+    - {type: box, center_ned: [10.0, 0.0, -2.0], size_m: [0.2, 4.2, 4.0], yaw_deg: 0}
+    - {type: box, center_ned: [14.0, 0.0, -2.0], size_m: [0.2, 4.2, 4.0], yaw_deg: 0}
+    - {type: box, center_ned: [12.0, 2.0, -2.0], size_m: [4.2, 0.2, 4.0], yaw_deg: 0}
+    - {type: box, center_ned: [12.0, -2.0, -2.0], size_m: [4.2, 0.2, 4.0], yaw_deg: 0}
+    - {type: box, center_ned: [12.0, 0.0, -4.1], size_m: [4.2, 4.2, 0.2], yaw_deg: 0}
+    """, tmp_path)
+    f = _fly(world, _items([(12.0, 0.0)], 2.0),
+             until=lambda f: any("no path" in t for t in f.texts()), timeout_s=90)
+    assert any("no path" in t and "holding" in t for t in f.texts()), f.texts()
+    before = f.sim.truth.setpoints_received
+    f.harness.run_for(8.0)
+    assert f.sim.truth.setpoints_received > before  # still streaming: holding, not dead
+    recent = [s for s in f.sim.track if s.t_s > f.harness.now - 4.0]
+    assert max(math.hypot(s.vn_m_s, s.ve_m_s) for s in recent) < 0.5  # it holds
+    seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
+    assert seen.min_m >= MARGIN_M
+    assert f.sim.truth.armed
+
+
+def test_a_goal_inside_an_obstacle_is_repaired_to_free_space_next_to_it(tmp_path):
+    world = _world("""
+    - {type: cylinder, base_ned: [12.0, 0.0, 0.0], radius_m: 0.4, height_m: 4.0}
+    """, tmp_path)
+    f = _fly(world, _items([(12.0, 0.0)], 2.0))
+    texts = f.texts()
+    assert "avoidd: item 2 reached" in texts, texts
+    track = airborne(f.sim.track)
+    closest = min(math.hypot(s.north_m - 12.0, s.east_m) for s in track)
+    assert 0.4 < closest < 0.4 + 1.5  # next to the column, within the repair radius
+    seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
+    assert seen.min_m >= MARGIN_M
+
+
+def test_yaw_follows_the_direction_of_travel() -> None:
+    result = run_scenario(Scenario("dense_field", seed=0, noise=False))
+    moving = [s for s in airborne(result.track) if math.hypot(s.vn_m_s, s.ve_m_s) > 1.0]
+    assert len(moving) > 50
+    errors = [abs(math.remainder(s.yaw_rad - math.atan2(s.ve_m_s, s.vn_m_s), math.tau))
+              for s in moving]
+    assert np.percentile(np.degrees(errors), 90) < 20.0
