@@ -15,7 +15,8 @@ cautious than exact geometry (fcl).
 Within `near_radius_m` of the vehicle (its stopping distance plus a margin) the box must touch
 only seen-free voxels: the planner never routes through unseen space it could not stop short
 of. Farther out unknown is allowed, because the path is re-checked as the camera sees more.
-The vehicle's own box counts as seen-free: it is flying there, and the camera never sees it.
+The vehicle's own box, grown by _OWN_REACH_M, counts as seen-free: it is flying there, and
+the camera never sees it.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from avoidd.planning.base import NED
 
 # Edge of the blocks (in cells) the reachability flood fill works on.
 _COARSE_CELLS = 4
+_OWN_REACH_M = 0.3
 # Leaves this many voxels wide or more are rasterised by slicing, smaller ones by index.
 _SLICE_FROM = 8
 _OT_HEADER = b"# Octomap OcTree file"
@@ -333,10 +335,13 @@ class CollisionWorld:
             reach_n = _reach(hn.reshape(3) + check_step_m / 2, res)
             u_lo = n_lo - reach_n
             known = leaves.rasterise(u_lo, n_hi + reach_n, only_occupied=False)
-            # Every voxel the box can touch from the vehicle's cell: its own cell is valid.
+            # Every voxel the box can touch within _OWN_REACH_M of the vehicle's cell: the
+            # camera never sees beside and just ahead of its own airframe (its field of
+            # view starts at the lens), yet the vehicle must be able to start moving.
             here = np.floor(center / res).astype(np.int64)
-            b_lo = np.maximum(here - reach_n - u_lo, 0)
-            b_hi = np.maximum(here + reach_n - u_lo + 1, 0)
+            own = reach_n + int(round(_OWN_REACH_M / res))
+            b_lo = np.maximum(here - own - u_lo, 0)
+            b_hi = np.maximum(here + own - u_lo + 1, 0)
             known[b_lo[0]:b_hi[0], b_lo[1]:b_hi[1], b_lo[2]:b_hi[2]] = True
             near = _Grid(~_dilate_valid(~known, reach_n), n_lo)
         return cls(resolution_m=res, bounds=bounds, half_extents=h, blocked=blocked,
@@ -438,16 +443,21 @@ class CollisionWorld:
         blocked = self._blocked
         passable = ~blocked.cells
         if self._near is not None and self._near.cells.size:
+            # The near grid may reach past the bounds: work on the overlap only.
             near, c = self._near, self.near_center
-            lo = near.lo - blocked.lo
-            hi = lo + np.array(near.cells.shape)
-            axes = [np.arange(near.lo[i], near.lo[i] + near.cells.shape[i]) for i in range(3)]
-            far = [np.maximum(np.abs(k * res - c[i]), np.abs((k + 1) * res - c[i])) ** 2
-                   for i, k in enumerate(axes)]
-            inside = (far[0][:, None, None] + far[1][None, :, None] + far[2][None, None, :]
-                      <= self.near_radius_m ** 2)
-            region = passable[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
-            region &= near.cells | ~inside
+            off = near.lo - blocked.lo
+            lo = np.maximum(off, 0)
+            hi = np.minimum(off + np.array(near.cells.shape), np.array(passable.shape))
+            if np.all(hi > lo):
+                seen = near.cells[lo[0] - off[0]:hi[0] - off[0], lo[1] - off[1]:hi[1] - off[1],
+                                  lo[2] - off[2]:hi[2] - off[2]]
+                axes = [np.arange(blocked.lo[i] + lo[i], blocked.lo[i] + hi[i])
+                        for i in range(3)]
+                far = [np.maximum(np.abs(k * res - c[i]), np.abs((k + 1) * res - c[i])) ** 2
+                       for i, k in enumerate(axes)]
+                inside = (far[0][:, None, None] + far[1][None, :, None]
+                          + far[2][None, None, :] <= self.near_radius_m ** 2)
+                passable[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] &= seen | ~inside
         shape = np.array(passable.shape)
         padded = np.zeros(tuple(-(-shape // f) * f), dtype=bool)
         padded[:shape[0], :shape[1], :shape[2]] = passable

@@ -43,7 +43,8 @@ _SIMPLIFY_S = 0.01
 _REFINE_GAIN = 0.02
 _SAME_POINT_M = 1e-6
 _FEASIBLE_TRIES = 4
-_MIN_TRY_S = 0.01
+_MIN_TRY_S = 0.005
+_EXTRA_TRIES_S = 0.03
 # RRTConnect's longest extension in the feasible stage: near the vehicle only a thin shell of
 # seen-free space may be valid, and long extensions out of it mostly fail (2 m found a
 # first path in the dense field twice as often as 4 m within 80 ms).
@@ -172,10 +173,13 @@ class OmplPlanner:
         # RRTConnect's first path is random in shape, its side of an obstacle a coin toss:
         # several tries within the feasible budget, polished, and the shortest kept, pick
         # the better side far more often than one, at a few ms each.
-        stage_end = min(deadline, time.perf_counter() + self.settings.feasible_budget_s)
+        began = time.perf_counter()
+        stage_end = min(deadline, began + self.settings.feasible_budget_s)
         found: list[list[NED]] = []
         while len(found) < _FEASIBLE_TRIES:
             left = stage_end - time.perf_counter()
+            if found:  # more tries only while they are cheap: latency comes first
+                left = min(left, began + _EXTRA_TRIES_S - time.perf_counter())
             if left <= 0 or (found and left < _MIN_TRY_S):
                 break
             run = self._solve("rrt_connect", world, s, g, left, satisfice=True,

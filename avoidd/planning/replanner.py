@@ -28,7 +28,8 @@ from avoidd.planning.state_box import state_box
 
 _PARTIAL_REPLAN_S = 1.0  # a path to an intermediate goal is extended this often
 _GOAL_MATCH_M = 0.3
-_NEAR_MARGIN_M = 1.0
+_NEAR_MARGIN_M = 0.5
+_NEAR_MIN_SPEED_M_S = 0.5
 _COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
 _COMMIT_CLEAR_M = 0.6
 
@@ -92,6 +93,7 @@ class _Leg:
     refine: bool = False
     failed: bool = False
     planned_s: float = -math.inf
+    blocked_prefix: list[NED] | None = None  # a replan is due from the end of this
 
 
 WorldBuilder = Callable[[MapExport, Bounds, np.ndarray, float], CollisionWorld]
@@ -158,6 +160,9 @@ class Replanner:
             if leg.failed and not fresh_map:
                 return []
             return self._plan(leg, "new", now)
+        if leg.blocked_prefix is not None:
+            prefix, leg.blocked_prefix = leg.blocked_prefix, None
+            return self._plan(leg, "blocked", now, prefix=prefix)
         if fresh_map or not leg.final:
             update = self._recheck(leg, now, fresh_map)
             if update:
@@ -173,7 +178,9 @@ class Replanner:
         s = self.settings
         here = self._vehicle or leg.start
         bounds = state_box(self._reference or here, leg.goal, s.planner)
-        speed = max(self._speed, s.cruise_speed_m_s)
+        # Unseen space is ruled out where the vehicle could be before it can stop: the speed
+        # cap along the path (seen_free_m) keeps that true as it speeds up again.
+        speed = max(self._speed, _NEAR_MIN_SPEED_M_S)
         near = speed * speed / (2.0 * s.max_accel_m_s2) + _NEAR_MARGIN_M
         started = time.perf_counter()
         self.world = self._build(export, bounds, np.asarray(here, float), near)
@@ -207,8 +214,10 @@ class Replanner:
         if blocked is not None:
             brake = FreeUpdate(leg.leg_id, leg.path_id, s_ref + max(0.0, blocked - 0.3),
                                self._map_t(), blocked=True)
-            prefix = self._committed(points, s_ref, blocked)
-            return [brake, *self._plan(leg, "blocked", now, prefix=prefix)]
+            # The brake goes out now; the new path is planned on the next step, so the
+            # vehicle slows while the planner works instead of after.
+            leg.blocked_prefix = self._committed(points, s_ref, blocked)
+            return [brake]
         free = s_ref + self.world.seen_free_m(remaining)
         return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t())]
 

@@ -105,7 +105,12 @@ def test_no_path_before_the_first_map_then_a_new_path_from_the_start() -> None:
     assert update.path.points[0] == START and update.map_t_s == 0.1
     assert update.seen_free_m == 4.0
     bounds, near_center, near_radius = built[0]
-    assert near_center == START and near_radius > 2.0  # stopping distance at 3 m/s plus 1 m
+    # Hovering: the stopping distance at 0.5 m/s (the least it assumes) plus 0.5 m.
+    assert near_center == START and math.isclose(near_radius, 0.5625)
+    r.progress(START, START, (3.0, 0.0, 0.0))
+    r.on_map(_export(0.2))
+    r.step(0.2)
+    assert math.isclose(built[-1][2], 2.75)  # at 3 m/s: 2.25 m to stop, plus 0.5 m
 
 
 def test_without_a_map_planner_the_path_comes_at_once() -> None:
@@ -152,7 +157,8 @@ def test_an_obstacle_on_the_path_brakes_and_replans_from_the_reference() -> None
     reference = (2.0, 0.0, -2.0)
     r.progress(reference, (1.8, 0.0, -2.0), (3.0, 0.0, 0.0))
     r.on_map(_export(0.5))
-    brake, new = r.step(0.5)
+    (brake,) = r.step(0.5)
+    (new,) = r.step(0.52)
     assert isinstance(brake, FreeUpdate) and brake.blocked
     assert 5.0 < brake.seen_free_m < 5.6  # 2 m along, blocked 3.5 m later, less 0.3 m
     assert isinstance(new, PathUpdate) and new.reason == "blocked" and new.map_t_s == 0.5
@@ -172,6 +178,7 @@ def test_a_replan_close_to_the_obstacle_commits_no_further_than_short_of_it() ->
     r.progress((2.0, 0.0, -2.0), (1.8, 0.0, -2.0), (3.0, 0.0, 0.0))
     r.on_map(_export(0.5))
     r.step(0.5)
+    r.step(0.52)
     start = planner.calls[-1][0]
     assert start[0] <= 3.0 - 0.6 + 0.05 + 1e-6  # blocked from 3.0 m (sampled every 0.05 m)
 

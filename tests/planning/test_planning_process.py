@@ -1,0 +1,54 @@
+"""The planner process: maps and requests in, a path out, a clean exit with no nanobind
+leak report and no OMPL chatter on stdout."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+SCRIPT = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, "tests/perception")
+    from perception_rig import Rig, world_from_yaml, WALL_3M
+    from avoidd.clock import Clock
+    from avoidd.config import default_config
+    from avoidd.planning.process import PlannerProcess
+    from avoidd.planning.replanner import PathUpdate
+
+    rig = Rig(world_from_yaml(WALL_3M), noise=False)
+    for i in range(20):
+        rig.frame(i / 30, (0.0, 0.0, -1.5))
+    export = rig.pipeline.map.export(1.0)
+    planner = PlannerProcess(default_config(), Clock())
+    planner.start()
+    planner.submit_map(export, 0.0)
+    planner.request(7, (0.0, 0.0, -1.5), (6.0, 0.0, -1.5), 0.0)
+    updates, end = [], time.monotonic() + 60
+    while time.monotonic() < end and not any(isinstance(u, PathUpdate) for u in updates):
+        planner.progress((0.0, 0.0, -1.5), (0.0, 0.0, -1.5), (0.0, 0.0, 0.0), 0.0)
+        updates += planner.poll(0.0)
+        time.sleep(0.02)
+    planner.stop()
+    path = next(u for u in updates if isinstance(u, PathUpdate))
+    print("leg", path.leg_id, "points", len(path.path.points), "alive", planner.alive)
+    around = max(abs(p[1]) for p in path.path.points) > 2.5
+    over = min(p[2] for p in path.path.points) < -3.0
+    print("around or over", around or over)
+""")
+
+
+def test_the_planner_process_plans_around_a_wall_and_exits_cleanly() -> None:
+    result = subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("leg 7 points") and lines[0].endswith("alive False"), lines
+    # The wall across the straight line at 3 m is seen 2.9 m either side (the field of view):
+    # the path goes over it or round what is seen of it.
+    assert lines[1] == "around or over True", lines
+    assert "leaked" not in result.stderr, result.stderr[-2000:]
+    assert len(lines) == 2, result.stdout  # nothing else on stdout: OMPL's log is routed
