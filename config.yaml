@@ -215,7 +215,7 @@ planning:
   # Seconds for the first safe path, 0.005..10.
   feasible_budget_s: 0.08
   # Seconds then spent shortening it, 0..10; the better path replaces the first in flight.
-  refine_budget_s: 0.25
+  refine_budget_s: 0.1
   # Seconds of Informed-RRT* per plan in thesis mode, 0.05..30.
   thesis_solve_s: 1.0
   # Metres of the path ahead re-checked on every map update, 1..200.

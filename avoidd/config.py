@@ -329,7 +329,7 @@ class PlanningConfig(_Section):
                                       "state within this distance", min=0, max=10)
     feasible_budget_s: float = _setting(0.08, "time for the first safe path", min=0.005,
                                         max=10)
-    refine_budget_s: float = _setting(0.25, "time to shorten it afterwards", min=0, max=10)
+    refine_budget_s: float = _setting(0.1, "time to shorten it afterwards", min=0, max=10)
     thesis_solve_s: float = _setting(1.0, "thesis mode: Informed-RRT* solve time", min=0.05,
                                      max=30)
     lookahead_m: float = _setting(12.0, "each map update re-checks this much of the path",

@@ -146,8 +146,11 @@ def flight(tmp_path_factory):
     daemon_port, gcs_port = free_port(), free_port()
     track_path = tmp / "track.jsonl"
     config = tmp / "config.yaml"
+    # The MAVLink side over real sockets: no camera here, so the straight-line planner (the
+    # demo test flies avoidance through the same processes with the camera).
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
-                      "mission:\n  refresh_interval_s: 1.0\n")
+                      "mission:\n  refresh_interval_s: 1.0\n"
+                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n")
     items = read_wpl(DEMO)
     moved = list(items)
     moved[6] = dataclasses.replace(items[6], x=items[6].x - 270)  # 3 m further south

@@ -80,9 +80,11 @@ def replan_settings(config: Config) -> ReplanSettings:
 
 def make_replanner(config: Config) -> Replanner:
     """The Replanner the config asks for (imports OMPL: call it where planning runs)."""
+    from avoidd.planning.ompl_log import route_ompl_log
     from avoidd.planning.registry import make_planner
     from avoidd.planning.replanner import Replanner
 
+    route_ompl_log()
     settings = replan_settings(config)
     planner = make_planner(config.planning.planner, settings.planner)
     return Replanner(settings, planner, needs_map=config.planning.planner != "straight_line")

@@ -134,6 +134,13 @@ class Replanner:
     def on_map(self, export: MapExport) -> None:
         self._export = export
 
+    @property
+    def has_work(self) -> bool:
+        """Something is waiting to be done by `step`: a map, a replan or a refinement."""
+        leg = self._leg
+        return self._export is not None or (leg is not None and (
+            leg.blocked_prefix is not None or leg.refine or leg.path is None))
+
     def close(self) -> None:
         """Drop the world and the planner (OMPL objects) so nothing outlives the process."""
         self.world = None

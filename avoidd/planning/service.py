@@ -46,7 +46,11 @@ class InlinePlanning:
         self.replanner.progress(reference, vehicle, velocity)
 
     def ready(self, now: float) -> bool:
-        """Updates wait to be collected (the caller may act on them before its next tick)."""
+        """Updates wait to be collected (the caller may act on them before its next tick).
+        Asked every simulator step, it also starts waiting work the moment the planner is
+        free, as the planner process's loop would."""
+        if now >= self._busy_until and not self._pending and self.replanner.has_work:
+            self._work(now)
         return bool(self._pending) and now >= self._busy_until
 
     def poll(self, now: float) -> list[Update]:

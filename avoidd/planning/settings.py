@@ -25,7 +25,7 @@ class PlannerSettings:
     state_box_m: tuple[float, float, float] = (20.0, 20.0, 4.0)
     repair_radius_m: float = 1.5
     feasible_budget_s: float = 0.08
-    refine_budget_s: float = 0.25
+    refine_budget_s: float = 0.1
     check_step_m: float = 0.05  # at most half a voxel
     staged: bool = True
     min_down_m: float | None = None
@@ -37,13 +37,14 @@ class PlannerSettings:
             raise ValueError(f"unknown planner {self.planner!r}; known: {', '.join(PLANNER_NAMES)}")
         positive = {"range_m": self.range_m, "rewire_factor": self.rewire_factor,
                     "check_step_m": self.check_step_m, "repair_radius_m": self.repair_radius_m,
-                    "feasible_budget_s": self.feasible_budget_s,
-                    "refine_budget_s": self.refine_budget_s}
+                    "feasible_budget_s": self.feasible_budget_s}
         positive.update({f"box_size_m[{i}]": v for i, v in enumerate(self.box_size_m)})
         positive.update({f"state_box_m[{i}]": v for i, v in enumerate(self.state_box_m)})
         for name, value in positive.items():
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
+        if not self.refine_budget_s >= 0:  # 0: no refinement (thesis mode)
+            raise ValueError(f"refine_budget_s must be >= 0, got {self.refine_budget_s}")
         if (self.min_down_m is not None and self.max_down_m is not None
                 and self.min_down_m >= self.max_down_m):
             raise ValueError("min_down_m must be above (less than) max_down_m")

@@ -43,6 +43,6 @@ def clearance(track: Sequence[TrackSample], world: World,
     return Clearance(float(best), at, len(samples))
 
 
-def horizontal_length_m(track: Sequence[TrackSample]) -> float:
-    p = np.array([(s.north_m, s.east_m) for s in track], float).reshape(-1, 2)
+def track_length_m(track: Sequence[TrackSample]) -> float:
+    p = np.array([(s.north_m, s.east_m, s.down_m) for s in track], float).reshape(-1, 3)
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))

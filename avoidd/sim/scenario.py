@@ -22,15 +22,15 @@ from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
 from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
 from avoidd.planning.from_config import airframe_half_m
-from avoidd.sim.assessment import clearance, horizontal_length_m
+from avoidd.sim.assessment import clearance, track_length_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world
-from avoidd.sim.optimum import optimum_path
+from avoidd.sim.optimum import OptimumPath, optimum_path
 from avoidd.sim.options import SimOptions
 from avoidd.sim.route import mission_route
 from avoidd.sim.track import TrackSample
 from avoidd.sim.world import World
-from avoidd.sim.world_file import parse_world_file
+from avoidd.sim.world_file import BoxSpec, CylinderSpec, SphereSpec, parse_world_file
 
 ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ("single_obstacle", "walking_people", "dense_field", "narrow_corridor",
@@ -155,8 +155,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     seen = clearance(track, world, airframe_half_m(config))
     route = mission_route(items, flight.sim.options.home)
     legs = _flown_legs(route)
-    # The optimum keeps the clearance the planner keeps: the drone box over every yaw.
-    optimum = optimum_path(world, legs, math.hypot(p.box_x_m, p.box_y_m) / 2)
+    optimum = best_route(world, legs, config)
     flown, mission_s = _flown(track, legs)
     log = flight.companion.sequencer.log
     return RunResult(
@@ -168,6 +167,44 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         waypoints=legs, optimum_points=list(optimum.points), world=world, error=error)
 
 
+def best_route(world: World, legs: list, config: Config) -> OptimumPath:
+    """The shortest route for the drone box over every yaw (the clearance the planner
+    keeps), at the mission's altitude or over an obstacle: each altitude at which some
+    obstacle's top is cleared, within the planner's altitude room, is tried as a cruise
+    altitude, the climb to it and back counted as if spread along the route."""
+    p = config.planning
+    radius = math.hypot(p.box_x_m, p.box_y_m) / 2
+    flat = optimum_path(world, legs, radius)
+    cruise = -float(np.mean([leg[2] for leg in legs]))
+    room = min(cruise + p.state_box_z_m / 2, p.max_altitude_m)
+    best = flat
+    for top in _obstacle_tops(world):
+        up = top + p.box_z_m / 2 + config.map.resolution_m
+        if not cruise < up <= room:
+            continue
+        try:
+            over = optimum_path(world, legs, radius, down_m=-up)
+        except ValueError:
+            continue
+        length = math.hypot(over.length_m, 2.0 * (up - cruise))
+        if length < best.length_m:
+            best = OptimumPath(over.points, length, over.leg_lengths_m)
+    return best
+
+
+def _obstacle_tops(world: World) -> list[float]:
+    """Heights above the floor of every static obstacle's top."""
+    tops = []
+    for o in world.spec.obstacles:
+        if isinstance(o, BoxSpec):
+            tops.append(-(o.center_ned[2] - o.size_m[2] / 2))
+        elif isinstance(o, CylinderSpec):
+            tops.append(-o.base_ned[2] + o.height_m)
+        elif isinstance(o, SphereSpec):
+            tops.append(-o.center_ned[2] + o.radius_m)
+    return sorted(set(round(t, 3) for t in tops))
+
+
 def _flown_legs(route: list) -> list[tuple[float, float, float]]:
     """The horizontal part of the mission: from the take-off top to the last waypoint
     (home and the touchdown are left out; a climb in place is not a leg)."""
@@ -177,8 +214,8 @@ def _flown_legs(route: list) -> list[tuple[float, float, float]]:
 
 
 def _flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
-    """(horizontal length flown from the take-off top to the last waypoint, seconds from
-    arming to arriving there)."""
+    """(length flown from the take-off top to the last waypoint, climbs and dips counted as
+    in the optimum, seconds from arming to arriving there)."""
     if not track or len(legs) < 2:
         return math.nan, math.nan
     pos = np.array([(s.north_m, s.east_m) for s in track])
@@ -189,7 +226,7 @@ def _flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     d_last = np.linalg.norm(pos[start:] - last, axis=1)
     near = np.nonzero(d_last <= 0.5)[0]
     end = start + (int(near[0]) if len(near) else int(np.argmin(d_last)))
-    length = horizontal_length_m(track[start:end + 1])
+    length = track_length_m(track[start:end + 1])
     return length, track[end].t_s - track[armed].t_s
 
 

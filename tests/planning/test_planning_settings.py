@@ -16,7 +16,7 @@ def test_defaults_follow_the_thesis():
     assert s.planner == "informed_rrt_star" and s.staged
     assert s.box_size_m == (0.8, 0.8, 0.5) and s.state_box_m == (20.0, 20.0, 4.0)
     assert (s.range_m, s.rewire_factor, s.repair_radius_m) == (4.0, 1.5, 1.5)
-    assert (s.feasible_budget_s, s.refine_budget_s, s.check_step_m) == (0.08, 0.25, 0.05)
+    assert (s.feasible_budget_s, s.refine_budget_s, s.check_step_m) == (0.08, 0.1, 0.05)
     assert s.min_down_m is None and s.max_down_m is None and s.fence_radius_m is None
 
 
