@@ -186,7 +186,8 @@ def test_int_is_not_a_bool() -> None:
         ),
         (
             {"planning": {"planner": "astar"}},
-            "config.yaml: planning.planner: 'astar' is not allowed (did you mean 'bit_star'? choose one of: informed_rrt_star, rrt_connect, aorrtc, bit_star, straight_line)",
+            "config.yaml: planning.planner: 'astar' is not allowed (did you mean 'bit_star'? "
+            "choose one of: informed_rrt_star, rrt_connect, aorrtc, bit_star, straight_line)",
         ),
         (
             {"logging": {"level": "INFO"}},

@@ -151,7 +151,6 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     world = flight.world
     assert world is not None
     track = list(flight.sim.track)
-    p = config.planning
     seen = clearance(track, world, airframe_half_m(config))
     route = mission_route(items, flight.sim.options.home)
     legs = _flown_legs(route)

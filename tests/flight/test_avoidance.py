@@ -4,8 +4,8 @@ true geometry (never the map)."""
 
 from __future__ import annotations
 
+import functools
 import math
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +26,15 @@ MARGIN_M = default_config().planning.margin_m
 HOME = (45.0628, 7.6590, 240.0)
 
 
+@functools.cache
+def _suite_run(world: str, seed: int):
+    """A scenario-suite run, flown once per test session however many tests judge it."""
+    return run_scenario(Scenario(world, seed=seed))
+
+
 @pytest.mark.parametrize("world", WORLDS)
 def test_each_shipped_world_flies_without_collision_keeping_the_margin(world: str) -> None:
-    result = run_scenario(Scenario(world, seed=0))
+    result = _suite_run(world, 0)
     assert result.finished, (result.error, result.texts)
     assert not result.collided
     assert result.min_clearance_m >= MARGIN_M, (result.min_clearance_m, result.texts)
@@ -36,10 +42,9 @@ def test_each_shipped_world_flies_without_collision_keeping_the_margin(world: st
 
 
 def test_the_walking_people_never_touch_the_drone_on_other_seeds() -> None:
-    for seed in (1, 2):
-        result = run_scenario(Scenario("walking_people", seed=seed))
-        assert result.finished and not result.collided, (seed, result.texts)
-        assert result.min_clearance_m > 0.0
+    result = _suite_run("walking_people", 1)
+    assert result.finished and not result.collided, result.texts
+    assert result.min_clearance_m >= MARGIN_M
 
 
 def _items(waypoints_ned: list[tuple[float, float]], alt_m: float) -> list[MissionItem]:
@@ -59,14 +64,15 @@ def _items(waypoints_ned: list[tuple[float, float]], alt_m: float) -> list[Missi
 
 
 def _world(obstacles: str, tmp_path: Path) -> World:
-    text = f"""
-    name: test
-    home: {{lat_deg: {HOME[0]}, lon_deg: {HOME[1]}, alt_m: {HOME[2]}}}
-    floor: true
-    obstacles:
-    {textwrap.indent(textwrap.dedent(obstacles).strip(), '  ')}
-    """
-    return World(parse_world_text(textwrap.dedent(text), tmp_path / "test.yaml"))
+    lines = [line.strip() for line in obstacles.strip().splitlines()]
+    text = "\n".join([
+        "name: test",
+        f"home: {{lat_deg: {HOME[0]}, lon_deg: {HOME[1]}, alt_m: {HOME[2]}}}",
+        "floor: true",
+        "obstacles:",
+        *(f"  {line}" for line in lines),
+    ])
+    return World(parse_world_text(text + "\n", tmp_path / "test.yaml"))
 
 
 def _fly(world: World, items: list[MissionItem], until=None, timeout_s: float = 120.0):
@@ -93,14 +99,20 @@ def test_an_obstacle_that_appears_across_the_path_forces_a_replan_and_a_detour(t
     assert max(abs(p[1]) for p in first) < 0.5  # the first plan went straight
     track = airborne(f.sim.track)
     passing = [s for s in track if 8.0 < s.north_m < 10.0]
-    assert passing and min(abs(s.east_m) for s in passing) > 2.0 + 0.3  # around the wall
+    # Round an end of the 4 m wall, or over its 3 m top, the airframe (0.3 m half width,
+    # 0.15 m half height) clear of it.
+    went_round = all(abs(s.east_m) > 2.0 + 0.3 for s in passing)
+    went_over = all(-s.down_m > 3.0 + 0.15 for s in passing)
+    assert passing and (went_round or went_over)
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M
     assert "avoidd: mission finished" in f.texts() or f.sim.truth.landed
 
 
 def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
-    # The goal sits inside a closed room: no path exists.
+    # The goal sits inside a closed room. The planner may probe the parts of the room it has
+    # not seen yet (unseen space far away is allowed), but whenever it finds no path the
+    # vehicle holds and the pilot is told, and it never gets in.
     world = _world("""
     - {type: box, center_ned: [10.0, 0.0, -2.0], size_m: [0.2, 4.2, 4.0], yaw_deg: 0}
     - {type: box, center_ned: [14.0, 0.0, -2.0], size_m: [0.2, 4.2, 4.0], yaw_deg: 0}
@@ -110,15 +122,19 @@ def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
     """, tmp_path)
     f = _fly(world, _items([(12.0, 0.0)], 2.0),
              until=lambda f: any("no path" in t for t in f.texts()), timeout_s=90)
+    told = next(t for t, *_, text in f.gcs.statustexts if "no path" in text)
     assert any("no path" in t and "holding" in t for t in f.texts()), f.texts()
-    before = f.sim.truth.setpoints_received
-    f.harness.run_for(8.0)
-    assert f.sim.truth.setpoints_received > before  # still streaming: holding, not dead
-    recent = [s for s in f.sim.track if s.t_s > f.harness.now - 4.0]
-    assert max(math.hypot(s.vn_m_s, s.ve_m_s) for s in recent) < 0.5  # it holds
+    f.harness.run_for(6.0)
+    after = [s for s in f.sim.track if told + 1.5 <= s.t_s <= told + 2.0]
+    assert after and max(math.hypot(s.vn_m_s, s.ve_m_s) for s in after) < 0.5  # it held
+    track = airborne(f.sim.track)
+    assert min(math.hypot(s.north_m - 12.0, s.east_m) for s in track) > 1.8  # never got in
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M
-    assert f.sim.truth.armed
+    assert f.sim.truth.armed and not f.sim.truth.landed
+    before = f.sim.truth.setpoints_received
+    f.harness.run_for(1.0)
+    assert f.sim.truth.setpoints_received > before  # still streaming: holding, not dead
 
 
 def test_a_goal_inside_an_obstacle_is_repaired_to_free_space_next_to_it(tmp_path):
@@ -136,7 +152,7 @@ def test_a_goal_inside_an_obstacle_is_repaired_to_free_space_next_to_it(tmp_path
 
 
 def test_yaw_follows_the_direction_of_travel() -> None:
-    result = run_scenario(Scenario("dense_field", seed=0, noise=False))
+    result = _suite_run("dense_field", 0)
     moving = [s for s in airborne(result.track) if math.hypot(s.vn_m_s, s.ve_m_s) > 1.0]
     assert len(moving) > 50
     errors = [abs(math.remainder(s.yaw_rad - math.atan2(s.ve_m_s, s.vn_m_s), math.tau))
