@@ -26,7 +26,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, run_scenario  # noqa: E402
 from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
 
-THESIS_FIGURES = "thesis"
 COLUMNS = [
     ("world", "world", "s"), ("seed", "seed", "d"), ("mode", "mode", "s"),
     ("ok", "done", "s"), ("collided", "hit", "s"), ("clear", "clear m", ".2f"),
@@ -74,6 +73,9 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=10, help="seeds per world (default 10)")
     parser.add_argument("--worlds", default=",".join(WORLDS))
     parser.add_argument("--modes", default="smooth,thesis")
+    parser.add_argument("--thesis-seeds", type=int, default=None,
+                        help="fly thesis mode on only the first N seeds (it is slow: it hovers "
+                             "while it plans); time ratios use the seeds both modes flew")
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs in parallel (each in its own process); 1 keeps latencies "
                              "honest on a 2-core machine")
@@ -90,8 +92,9 @@ def main() -> int:
     out = None if args.no_png else str(args.out)
     if out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
+    thesis_seeds = seeds if args.thesis_seeds is None else min(seeds, args.thesis_seeds)
     jobs = [(Scenario(w, seed, mode), out) for seed in range(seeds) for w in worlds
-            for mode in modes]
+            for mode in modes if mode != "thesis" or seed < thesis_seeds]
     started = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = []

@@ -42,6 +42,7 @@ log = logging.getLogger(__name__)
 WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
 _WAIT_NOTICE_S = 3.0
+_REPEAT_NOTICE_S = 10.0
 _TAKEOFF_RETRY_S = 2.0
 _OUR_COMMANDS = {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_SET_MODE}
 
@@ -111,6 +112,8 @@ class MissionSequencer:
         self._leg_ids = 0
         self._latency_from: float | None = None
         self._hold_at: NED | None = None
+        self._last_failure_text = ""
+        self._last_failure_told_s = -math.inf
         self.phase = Phase.IDLE
         self.items: tuple[MissionItem, ...] = ()
         self.steps: list[Step] = []
@@ -406,7 +409,13 @@ class MissionSequencer:
         self._hold(here, now)
         self._retry_plan_s = now + self.settings.retry_s
         detail = f": {failed.failure.detail}" if failed.failure.detail else ""
-        self.port.statustext(f"no path ({failed.failure.kind}){detail}: holding", WARNING)
+        text = f"no path ({failed.failure.kind}){detail}: holding"
+        # Retries fail the same way once a second: the pilot hears it again only when it
+        # changes or every _REPEAT_NOTICE_S, not in a flood that hides everything else.
+        if text != self._last_failure_text or now - self._last_failure_told_s >= \
+                _REPEAT_NOTICE_S:
+            self.port.statustext(text, WARNING)
+            self._last_failure_text, self._last_failure_told_s = text, now
 
     def _hold(self, here: NED, now: float) -> None:
         """Hold where the vehicle is when the hold begins (its last target may lie toward

@@ -77,11 +77,18 @@ def _messages(text: str) -> list[tuple[int, str]]:
     return out
 
 
+# OMPL warnings we expect and handle: the simplifier's result is re-validated by the planner
+# and dropped when invalid, so this one is news only when debugging.
+_EXPECTED = ("Solution path may slightly touch on an invalid region",)
+
+
 def drain() -> None:
     """Forward what OMPL logged since the last call."""
     if _route is None:
         return
     for level, message in _messages(_route.read()):
+        if message.startswith(_EXPECTED):
+            level = logging.DEBUG
         LOGGER.log(level, "%s", message)
 
 
