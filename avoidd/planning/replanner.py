@@ -33,6 +33,7 @@ _NEAR_MIN_SPEED_M_S = 0.5
 _COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
 _COMMIT_CLEAR_M = 0.6
 _TURN_BACK_SPEED_M_S = 1.0
+_ESCAPE_EVERY_S = 1.0  # a path out of an obstacle's box gets this long to lead the vehicle out
 
 
 @dataclass(frozen=True)
@@ -215,6 +216,7 @@ class Replanner:
         if off > s.stray_m:
             return self._plan(leg, "strayed", now, start=self._vehicle)
         if fresh_map and self.world is not None and self._vehicle is not None and \
+                now - leg.planned_s >= _ESCAPE_EVERY_S and \
                 self.world.occupied(np.asarray([self._vehicle]))[0]:
             # Something moved into the box around the vehicle (a person walking up): plan
             # from where the vehicle is, which moves the start out of the obstacle first.
