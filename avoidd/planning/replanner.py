@@ -32,8 +32,6 @@ _NEAR_MARGIN_M = 0.5
 _NEAR_MIN_SPEED_M_S = 0.5
 _COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
 _COMMIT_CLEAR_M = 0.6
-_TURN_BACK_SPEED_M_S = 1.0
-_ESCAPE_EVERY_S = 1.0  # a path out of an obstacle's box gets this long to lead the vehicle out
 
 
 @dataclass(frozen=True)
@@ -116,7 +114,6 @@ class Replanner:
         self._reference: NED | None = None
         self._vehicle: NED | None = None
         self._speed = 0.0
-        self._velocity: NED = (0.0, 0.0, 0.0)
         self._next_path_id = 1
         self.world_ms: list[float] = []
 
@@ -132,7 +129,6 @@ class Replanner:
 
     def progress(self, reference: NED, vehicle: NED, velocity: NED) -> None:
         self._reference, self._vehicle = tuple(reference), tuple(vehicle)
-        self._velocity = tuple(velocity)
         self._speed = math.hypot(*velocity)
 
     def on_map(self, export: MapExport) -> None:
@@ -215,12 +211,6 @@ class Replanner:
                          leg.start)
         if off > s.stray_m:
             return self._plan(leg, "strayed", now, start=self._vehicle)
-        if fresh_map and self.world is not None and self._vehicle is not None and \
-                now - leg.planned_s >= _ESCAPE_EVERY_S and \
-                self.world.occupied(np.asarray([self._vehicle]))[0]:
-            # Something moved into the box around the vehicle (a person walking up): plan
-            # from where the vehicle is, which moves the start out of the obstacle first.
-            return self._plan(leg, "strayed", now, start=self._vehicle)
         if not leg.final and now - leg.planned_s >= _PARTIAL_REPLAN_S:
             return self._plan(leg, "extended", now, keep_on_failure=True,
                               prefix=self._committed(points, s_ref))
@@ -258,14 +248,6 @@ class Replanner:
         started = time.perf_counter()
         result = self.planner.plan(prefix[-1], leg.goal, self.world,
                                    self.settings.plan_budget_s)
-        if reason == "blocked" and not isinstance(result, PlanningFailure) and \
-                self._turns_back(result.points):
-            # Only space seen on the way in lies behind a moving vehicle, and a blocked path
-            # makes that the planner's way out; but flying back at speed means flying
-            # where the camera does not look. Keep braking on the blocked path instead: the
-            # next map replans, and from (near) rest the vehicle turns to look first.
-            leg.planned_s = now
-            return []
         if not isinstance(result, PlanningFailure) and len(prefix) > 1:
             result = Path(tuple(prefix[:-1]) + result.points, source=result.source,
                           compute_ms=result.compute_ms)
@@ -283,13 +265,6 @@ class Replanner:
             return []  # extending got no closer to the goal: keep flying the current path
         leg.refine = result.source not in ("straight", self.planner.name)
         return [self._install(leg, result, reason, compute_ms)]
-
-    def _turns_back(self, points: tuple[NED, ...]) -> bool:
-        """The path's first metre heads against the vehicle's motion, at speed."""
-        if self._speed < _TURN_BACK_SPEED_M_S or len(points) < 2:
-            return False
-        ahead = np.subtract(point_at(points, min(1.0, length(points))), points[0])
-        return float(np.dot(ahead, self._velocity)) < 0.0
 
     def _refine(self, leg: _Leg) -> list[Update]:
         """A shorter path from the committed point on, which the vehicle has not reached."""
