@@ -21,6 +21,7 @@ from pathlib import Path
 
 import cv2
 
+from avoidd.child_process import drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.mapping.snapshot import MapExport, MapSnapshot
@@ -155,19 +156,11 @@ class PerceptionProcess:
 
     def poll(self) -> PerceptionReport | None:
         """The newest report since the last call, without blocking."""
-        newest = None
-        while True:
-            try:
-                newest = self._reports.get_nowait()
-            except queue.Empty:
-                break
+        reports = drain(self._reports)
+        newest = reports[-1] if reports else None
         if newest is not None:
             self.latest = newest
         return newest
 
     def stop(self, timeout_s: float = 3.0) -> None:
-        self._stop.set()
-        self._proc.join(timeout_s)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join(1.0)
+        stop_child(self._proc, self._stop, timeout_s)

@@ -17,6 +17,7 @@ import os
 import queue
 from typing import Any
 
+from avoidd.child_process import drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.mapping.snapshot import MapExport
@@ -60,11 +61,7 @@ def _drain(inbox: mp.Queue, replanner: Any) -> None:
         messages = [inbox.get(timeout=_WAIT_S)]
     except queue.Empty:
         return
-    while True:
-        try:
-            messages.append(inbox.get_nowait())
-        except queue.Empty:
-            break
+    messages += drain(inbox)
     for kind, *args in messages:
         if kind == "map":
             replanner.on_map(*args)
@@ -117,16 +114,7 @@ class PlannerProcess:
         return not self._outbox.empty()
 
     def poll(self, now: float) -> list[Update]:
-        updates = []
-        while True:
-            try:
-                updates.append(self._outbox.get_nowait())
-            except queue.Empty:
-                return updates
+        return drain(self._outbox)
 
     def stop(self, timeout_s: float = 3.0) -> None:
-        self._stop.set()
-        self._proc.join(timeout_s)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join(1.0)
+        stop_child(self._proc, self._stop, timeout_s)

@@ -48,12 +48,6 @@ class FakeWorld:
                 return s
         return None
 
-    def occupied(self, points):
-        pts = np.asarray(points, float).reshape(-1, 3)
-        if self.blocked_at is None:
-            return np.zeros(len(pts), dtype=bool)
-        return np.linalg.norm(pts - self.blocked_at, axis=1) < 0.5
-
     def seen_free_m(self, points):
         return min(self.free, Path(tuple(map(tuple, points))).length_m)
 
