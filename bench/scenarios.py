@@ -8,6 +8,10 @@ Per run it prints collision, minimum clearance of the airframe, flown path over 
 replans and their latency (map change to the first setpoint of the new path), and CPU; then
 a summary of both modes side by side, and a PNG per run in --out. Figures are measured on
 this machine in one run, not asserted. The last line is one JSON object.
+
+--compute wall (the default) charges each plan the wall time it took here, so latencies are
+this machine's and vary with its load; --compute model prices the planner's counted work
+instead (avoidd.planning.compute), and every run repeats exactly, as in the tests.
 """
 
 from __future__ import annotations
@@ -46,9 +50,9 @@ def _row(r: RunResult) -> dict:
     }
 
 
-def _run(job: tuple[Scenario, str | None]) -> RunResult:
-    scenario, out = job
-    result = run_scenario(scenario)
+def _run(job: tuple[Scenario, str | None, str]) -> RunResult:
+    scenario, out, compute = job
+    result = run_scenario(scenario, compute=compute)
     if out is not None:
         s = scenario
         kinds = ["planned" if reason == "new" else "replanned" for _, _, reason in result.paths]
@@ -81,6 +85,8 @@ def main() -> int:
                              "honest on a 2-core machine")
     parser.add_argument("--out", type=Path, default=Path("out/scenarios"))
     parser.add_argument("--no-png", action="store_true")
+    parser.add_argument("--compute", choices=("wall", "model"), default="wall",
+                        help="what planning costs in simulated time (see above)")
     args = parser.parse_args()
     _one_process_per_core()
     seeds = 1 if args.quick else args.seeds
@@ -93,7 +99,7 @@ def main() -> int:
     if out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     thesis_seeds = seeds if args.thesis_seeds is None else min(seeds, args.thesis_seeds)
-    jobs = [(Scenario(w, seed, mode), out) for seed in range(seeds) for w in worlds
+    jobs = [(Scenario(w, seed, mode), out, args.compute) for seed in range(seeds) for w in worlds
             for mode in modes if mode != "thesis" or seed < thesis_seeds]
     started = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
@@ -107,7 +113,7 @@ def main() -> int:
                   f"replans {r.replans:2d}{'  ' + r.error if r.error else ''}", flush=True)
     print()
     print(format_table([_row(r) for r in results], COLUMNS))
-    summary = _summary(results)
+    summary = {**_summary(results), "compute": args.compute}
     print()
     print(_side_by_side(results))
     print(f"\nsuite wall time {time.perf_counter() - started:.0f} s; PNGs in {args.out}"

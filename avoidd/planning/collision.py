@@ -30,6 +30,7 @@ import octomap
 
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED
+from avoidd.planning.compute import WallMeter
 
 # Edge of the blocks (in cells) the reachability flood fill works on.
 _COARSE_CELLS = 4
@@ -274,7 +275,8 @@ class CollisionWorld:
 
     def __init__(self, *, resolution_m: float, bounds: Bounds, half_extents: np.ndarray,
                  blocked: _Grid, near: _Grid | None, near_center: np.ndarray | None,
-                 near_radius_m: float, map_t_s: float, check_step_m: float) -> None:
+                 near_radius_m: float, map_t_s: float, check_step_m: float,
+                 meter: WallMeter | None = None) -> None:
         self.resolution_m = resolution_m
         self.bounds = bounds
         self.half_extents = np.asarray(half_extents, float)
@@ -284,13 +286,15 @@ class CollisionWorld:
         self.check_step_m = check_step_m
         self._blocked = blocked
         self._near = near
+        self.meter = meter or WallMeter()
 
     @classmethod
     def from_tree(cls, tree: octomap.OcTree, *, resolution_m: float, bounds: Bounds,
                   half_extents: np.ndarray | tuple[float, float, float],
                   near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
                   near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
-                  map_t_s: float = 0.0, check_step_m: float = 0.05) -> CollisionWorld:
+                  map_t_s: float = 0.0, check_step_m: float = 0.05,
+                  meter: WallMeter | None = None) -> CollisionWorld:
         """Grids over `bounds` for a box of `half_extents` (pass the yaw-free ones). Near
         the vehicle, a box of `near_half_extents` (default `half_extents`; the airframe's
         own, without margin, is enough) must touch only seen-free voxels."""
@@ -300,7 +304,7 @@ class CollisionWorld:
         return cls._build(leaves, resolution_m=resolution_m, bounds=bounds,
                           half_extents=half_extents, near_center=near_center,
                           near_radius_m=near_radius_m, near_half_extents=near_half_extents,
-                          map_t_s=map_t_s, check_step_m=check_step_m)
+                          map_t_s=map_t_s, check_step_m=check_step_m, meter=meter)
 
     @classmethod
     def from_export(cls, export: MapExport, **kwargs) -> CollisionWorld:
@@ -315,8 +319,10 @@ class CollisionWorld:
                half_extents: np.ndarray | tuple[float, float, float],
                near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
                near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
-               map_t_s: float = 0.0, check_step_m: float = 0.05) -> CollisionWorld:
+               map_t_s: float = 0.0, check_step_m: float = 0.05,
+               meter: WallMeter | None = None) -> CollisionWorld:
         res = resolution_m
+        meter = meter or WallMeter()
         h = np.asarray(half_extents, float).reshape(3)
         # Half a check step more: a state between two samples of a checked motion is covered.
         reach = _reach(h + check_step_m / 2, res)
@@ -324,6 +330,8 @@ class CollisionWorld:
         c_hi = np.floor(bounds.hi / res).astype(np.int64)
         occupied = leaves.rasterise(c_lo - reach, c_hi + reach, only_occupied=True)
         blocked = _Grid(_dilate_valid(occupied, reach), c_lo)
+        meter.cells += occupied.size
+        meter.leaves += len(leaves.occupied)
         near = None
         center = None
         if near_center is not None and near_radius_m > 0:
@@ -344,9 +352,10 @@ class CollisionWorld:
             b_hi = np.maximum(here + own - u_lo + 1, 0)
             known[b_lo[0]:b_hi[0], b_lo[1]:b_hi[1], b_lo[2]:b_hi[2]] = True
             near = _Grid(~_dilate_valid(~known, reach_n), n_lo)
+            meter.cells += known.size
         return cls(resolution_m=res, bounds=bounds, half_extents=h, blocked=blocked,
                    near=near, near_center=center, near_radius_m=near_radius_m,
-                   map_t_s=map_t_s, check_step_m=check_step_m)
+                   map_t_s=map_t_s, check_step_m=check_step_m, meter=meter)
 
     def _cells(self, p: np.ndarray) -> np.ndarray:
         return np.floor(p / self.resolution_m).astype(np.int64)
@@ -355,6 +364,8 @@ class CollisionWorld:
         """Per (N, 3) point: in bounds, the box touches nothing occupied, and near the
         vehicle it touches only seen-free voxels."""
         p = np.asarray(points, float).reshape(-1, 3)
+        self.meter.calls += 1
+        self.meter.states += len(p)
         cells = self._cells(p)
         ok = self.bounds.contains(p) & ~self._blocked.at(cells, outside=True)
         if self._near is not None:
@@ -364,6 +375,7 @@ class CollisionWorld:
 
     def valid_point(self, x: float, y: float, z: float) -> bool:
         """`valid` for one point without numpy's per-call overhead (OMPL asks per state)."""
+        self.meter.calls += 1
         if not self.bounds.contains_point(x, y, z):
             return False
         res = self.resolution_m
@@ -381,6 +393,8 @@ class CollisionWorld:
         """Per point: the box touches an occupied voxel (unknown ignored). Outside the
         bounds nothing is known, so False there."""
         p = np.asarray(points, float).reshape(-1, 3)
+        self.meter.calls += 1
+        self.meter.states += len(p)
         return self._blocked.at(self._cells(p), outside=False)
 
     def motion_valid(self, a: NED | np.ndarray, b: NED | np.ndarray) -> bool:
@@ -474,6 +488,7 @@ class CollisionWorld:
         count = 1
         while not reached[ends[1]]:
             reached |= _dilate26(reached) & coarse
+            self.meter.cells += coarse.size
             grown = int(np.count_nonzero(reached))
             if grown == count:
                 return False

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 from avoidd.config import Config
 
 if TYPE_CHECKING:
+    from avoidd.planning.compute import WallMeter
     from avoidd.planning.replanner import Replanner, ReplanSettings
     from avoidd.planning.settings import PlannerSettings
 
@@ -78,8 +79,9 @@ def replan_settings(config: Config) -> ReplanSettings:
     )
 
 
-def make_replanner(config: Config) -> Replanner:
-    """The Replanner the config asks for (imports OMPL: call it where planning runs)."""
+def make_replanner(config: Config, meter: WallMeter | None = None) -> Replanner:
+    """The Replanner the config asks for (imports OMPL: call it where planning runs);
+    `meter` as for Replanner."""
     from avoidd.planning.ompl_log import route_ompl_log
     from avoidd.planning.registry import make_planner
     from avoidd.planning.replanner import Replanner
@@ -87,4 +89,5 @@ def make_replanner(config: Config) -> Replanner:
     route_ompl_log()
     settings = replan_settings(config)
     planner = make_planner(config.planning.planner, settings.planner)
-    return Replanner(settings, planner, needs_map=config.planning.planner != "straight_line")
+    return Replanner(settings, planner, needs_map=config.planning.planner != "straight_line",
+                     meter=meter)

@@ -79,7 +79,11 @@ def _messages(text: str) -> list[tuple[int, str]]:
 
 # OMPL warnings we expect and handle: the simplifier's result is re-validated by the planner
 # and dropped when invalid, so this one is news only when debugging.
-_EXPECTED = ("Solution path may slightly touch on an invalid region",)
+# The modelled compute meter reseeds OMPL before every solve, for repeatable simulated
+# flights, and OMPL says each time that reseeding is not deterministic (it is: new
+# generators draw their seeds from the reseeded one).
+_EXPECTED = ("Solution path may slightly touch on an invalid region",
+             "Random number generation already started")
 
 
 def drain() -> None:

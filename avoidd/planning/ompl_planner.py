@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import gc
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ompl import base as ob
 from ompl import geometric as og
+from ompl import util as ou
 
 from avoidd.planning import ompl_log
 from avoidd.planning.base import (
@@ -33,6 +33,7 @@ from avoidd.planning.base import (
     PlanningFailure,
 )
 from avoidd.planning.collision import CollisionWorld
+from avoidd.planning.compute import WallMeter
 from avoidd.planning.settings import OMPL_PLANNERS, PlannerSettings
 from avoidd.planning.smoothing import smooth
 from avoidd.planning.state_box import intermediate_goal
@@ -90,10 +91,10 @@ class OmplPlanner:
 
     def plan(self, start: NED, goal: NED, world: CollisionWorld | None,
              budget_s: float) -> Path | PlanningFailure:
-        t0 = time.perf_counter()
-        deadline = t0 + budget_s
         if world is None:  # nothing known is not the same as free: never fly blind
             return PlanningFailure(NO_PATH_FOUND, "no map to plan in")
+        t0 = world.meter.now()
+        deadline = t0 + budget_s
         ends = self._ends(_ned(start), _ned(goal), world)
         if isinstance(ends, PlanningFailure):
             return ends
@@ -106,13 +107,13 @@ class OmplPlanner:
             return result
         points, source = result
         return Path(tuple(prefix + points[1:]), source=source,
-                    compute_ms=(time.perf_counter() - t0) * 1e3)
+                    compute_ms=(world.meter.now() - t0) * 1e3)
 
     def refine(self, path: Path, world: CollisionWorld | None,
                budget_s: float) -> Path | None:
-        t0 = time.perf_counter()
         if world is None or len(path.points) < 2 or budget_s <= 0:
             return None
+        t0 = world.meter.now()
         pts = list(path.points)
         first = next((i for i, p in enumerate(pts) if world.valid_point(*p)), None)
         if first is None or first == len(pts) - 1:
@@ -133,7 +134,7 @@ class OmplPlanner:
         best = Path(tuple(prefix + min(valid, key=_length)), source=self.name)
         if best.length_m >= (1.0 - _REFINE_GAIN) * path.length_m:
             return None
-        return Path(best.points, source=self.name, compute_ms=(time.perf_counter() - t0) * 1e3)
+        return Path(best.points, source=self.name, compute_ms=(world.meter.now() - t0) * 1e3)
 
     def close(self) -> None:
         """Flush OMPL's log and collect what per-call OMPL objects may have left."""
@@ -173,13 +174,14 @@ class OmplPlanner:
         # RRTConnect's first path is random in shape, its side of an obstacle a coin toss:
         # several tries within the feasible budget, polished, and the shortest kept, pick
         # the better side far more often than one, at a few ms each.
-        began = time.perf_counter()
+        clock = world.meter.now
+        began = clock()
         stage_end = min(deadline, began + self.settings.feasible_budget_s)
         found: list[list[NED]] = []
         while len(found) < _FEASIBLE_TRIES:
-            left = stage_end - time.perf_counter()
+            left = stage_end - clock()
             if found:  # more tries only while they are cheap: latency comes first
-                left = min(left, began + _EXTRA_TRIES_S - time.perf_counter())
+                left = min(left, began + _EXTRA_TRIES_S - clock())
             if left <= 0 or (found and left < _MIN_TRY_S):
                 break
             run = self._solve("rrt_connect", world, s, g, left, satisfice=True,
@@ -191,7 +193,7 @@ class OmplPlanner:
             return min(found, key=_length), "rrt_connect"
         if not world.reachable(s, g):
             return PlanningFailure(NO_PATH_FOUND, "the goal is cut off from the start")
-        run = self._solve(self.name, world, s, g, deadline - time.perf_counter(),
+        run = self._solve(self.name, world, s, g, deadline - clock(),
                           satisfice=True)
         if run.points is not None:
             return self._polish(run.points, world), self.name
@@ -238,6 +240,9 @@ class OmplPlanner:
         planners at their first exact path."""
         if budget_s <= 0:
             return _Run(None, timed_out=True)
+        seed = world.meter.seed()
+        if seed is not None:  # every OMPL generator made from here on draws its seed from it
+            ou.RNG.setSeed(seed)
         space = ob.RealVectorStateSpace(3)
         bounds = ob.RealVectorBounds(3)
         for i in range(3):
@@ -266,7 +271,7 @@ class OmplPlanner:
         ss.setPlanner(self._planner(name, si, range_m or self.settings.range_m))
         try:
             ss.setup()
-            status = ss.solve(budget_s).getStatus()
+            status = ss.solve(_until(world.meter, budget_s)).getStatus()
             points = None
             if ss.haveExactSolutionPath():
                 points = self._exact_points(ss, si, world, start, goal, simplify=satisfice)
@@ -285,7 +290,7 @@ class OmplPlanner:
             # OMPL's simplifier can return a path that "may slightly touch on an invalid
             # region" (it says so in a warning): keep it only if it checks out.
             simpler = og.PathSimplifier(si)
-            simpler.simplify(path, _SIMPLIFY_S)
+            simpler.simplify(path, _until(world.meter, _SIMPLIFY_S))
             simplified = _states(path)
             if world.path_valid(simplified):
                 points = simplified
@@ -295,6 +300,19 @@ class OmplPlanner:
                 or math.dist(points[-1], goal) > _SAME_POINT_M):
             return None
         return points
+
+
+def _until(meter: WallMeter, budget_s: float) -> float | ob.PlannerTerminationCondition:
+    """`budget_s` for OMPL: wall seconds as they are, or a condition on modelled time."""
+    if not meter.deterministic:
+        return budget_s
+    end = meter.now() + budget_s
+
+    def done() -> bool:
+        meter.polls += 1  # priced too, so a planner that checks nothing still runs out
+        return meter.now() >= end
+
+    return ob.PlannerTerminationCondition(done)
 
 
 def _states(path: og.PathGeometric) -> list[NED]:

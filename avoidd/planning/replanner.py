@@ -13,7 +13,6 @@ the in-memory simulator and inside the planner process of the daemon.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,6 +21,7 @@ import numpy as np
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED, Path, Planner, PlanningFailure
 from avoidd.planning.collision import Bounds, CollisionWorld
+from avoidd.planning.compute import WallMeter
 from avoidd.planning.polyline import cut, length, point_at, project
 from avoidd.planning.settings import PlannerSettings
 from avoidd.planning.state_box import state_box
@@ -101,10 +101,12 @@ WorldBuilder = Callable[[MapExport, Bounds, np.ndarray, float], CollisionWorld]
 
 class Replanner:
     def __init__(self, settings: ReplanSettings, planner: Planner, needs_map: bool = True,
-                 build_world: WorldBuilder | None = None) -> None:
+                 build_world: WorldBuilder | None = None, meter: WallMeter | None = None) -> None:
         """`build_world(export, bounds, near_center, near_radius_m)`: the collision world of a
-        map; CollisionWorld.from_export unless given (tests pass their own)."""
+        map; CollisionWorld.from_export unless given (tests pass their own). `meter` says
+        what compute time is (avoidd.planning.compute); the wall clock unless given."""
         self.settings = settings
+        self.meter = meter or WallMeter()
         self.planner = planner
         self.needs_map = needs_map
         self._build = build_world or self._collision_world
@@ -189,9 +191,9 @@ class Replanner:
         # cap along the path (seen_free_m) keeps that true as it speeds up again.
         speed = max(self._speed, _NEAR_MIN_SPEED_M_S)
         near = speed * speed / (2.0 * s.max_accel_m_s2) + _NEAR_MARGIN_M
-        started = time.perf_counter()
+        started = self.meter.now()
         self.world = self._build(export, bounds, np.asarray(here, float), near)
-        self.world_ms.append((time.perf_counter() - started) * 1000.0)
+        self.world_ms.append((self.meter.now() - started) * 1000.0)
 
     def _collision_world(self, export: MapExport, bounds: Bounds, near_center: np.ndarray,
                          near_radius_m: float) -> CollisionWorld:
@@ -199,7 +201,7 @@ class Replanner:
         return CollisionWorld.from_export(
             export, bounds=bounds, half_extents=np.asarray(s.planner.half_extents_yawfree),
             near_half_extents=_yawfree(s.airframe_half_m), near_center=near_center,
-            near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m)
+            near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter)
 
     def _recheck(self, leg: _Leg, now: float, fresh_map: bool) -> list[Update]:
         assert leg.path is not None
@@ -245,13 +247,13 @@ class Replanner:
               keep_on_failure: bool = False, prefix: list[NED] | None = None) -> list[Update]:
         if prefix is None:
             prefix = [tuple(start or self._reference or leg.start)]
-        started = time.perf_counter()
+        started = self.meter.now()
         result = self.planner.plan(prefix[-1], leg.goal, self.world,
                                    self.settings.plan_budget_s)
         if not isinstance(result, PlanningFailure) and len(prefix) > 1:
             result = Path(tuple(prefix[:-1]) + result.points, source=result.source,
                           compute_ms=result.compute_ms)
-        compute_ms = (time.perf_counter() - started) * 1000.0
+        compute_ms = (self.meter.now() - started) * 1000.0
         leg.planned_s = now
         if isinstance(result, PlanningFailure):
             if keep_on_failure and leg.path is not None:
@@ -269,7 +271,7 @@ class Replanner:
     def _refine(self, leg: _Leg) -> list[Update]:
         """A shorter path from the committed point on, which the vehicle has not reached."""
         assert leg.path is not None
-        started = time.perf_counter()
+        started = self.meter.now()
         points = leg.path.points
         s_ref, _ = project(points, self._reference or leg.start)
         prefix = self._committed(points, s_ref)
@@ -279,7 +281,7 @@ class Replanner:
         if better is None:
             return []
         path = Path(tuple(prefix[:-1]) + better.points, source=better.source)
-        return [self._install(leg, path, "refined", (time.perf_counter() - started) * 1e3)]
+        return [self._install(leg, path, "refined", (self.meter.now() - started) * 1e3)]
 
     def _install(self, leg: _Leg, path: Path, reason: str, compute_ms: float) -> PathUpdate:
         leg.path = path

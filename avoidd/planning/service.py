@@ -1,11 +1,12 @@
 """How the sequencer talks to planning, wherever it runs: ask for a leg, report progress,
 collect updates. `InlinePlanning` runs the Replanner in the caller's process; the in-memory
-simulator uses it with `simulate_compute=True`, so a plan that took 40 ms of wall time
-reaches the vehicle 40 ms of simulated time later, as it would from the planner process."""
+simulator uses it with `simulate_compute=True`, so a plan that took 40 ms of compute time
+reaches the vehicle 40 ms of simulated time later, as it would from the planner process.
+Compute time is what the Replanner's meter says: wall time, or the modelled time that makes
+simulated flights repeatable (avoidd.planning.compute)."""
 
 from __future__ import annotations
 
-import time
 from typing import Protocol
 
 from avoidd.mapping.snapshot import MapExport
@@ -64,12 +65,13 @@ class InlinePlanning:
 
     def _work(self, now: float) -> None:
         """Run the Replanner once if it is free; with `simulate_compute` it stays busy, and
-        its results wait, for the wall time the work took."""
+        its results wait, for the compute time the work took."""
         if now < self._busy_until:
             return
-        started = time.perf_counter()
+        meter = self.replanner.meter
+        started = meter.now()
         updates = self.replanner.step(now)
-        spent = time.perf_counter() - started
+        spent = meter.now() - started
         self.compute_s_total += spent
         if self.simulate_compute:
             self._busy_until = now + spent

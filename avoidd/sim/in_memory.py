@@ -11,6 +11,7 @@ from avoidd.companion import Companion
 from avoidd.config import Config, default_config
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.items import MissionItem
+from avoidd.planning.compute import make_meter
 from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning
 from avoidd.sim.gcs import GroundStation
@@ -85,12 +86,15 @@ def blind_config(config: Config | None = None) -> Config:
 
 def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
                 config: Config | None = None, options: SimOptions | None = None,
-                world: World | None = None, camera_fps: float = 15.0) -> Flight:
+                world: World | None = None, camera_fps: float = 15.0,
+                compute: str = "model") -> Flight:
     """A vehicle on the ground with the daemon core and a ground station linked to it.
 
     With a `world`, the simulated camera and the real perception and planning run on board
     (`avoidd.sim.onboard`), on the simulated clock; without one the flight is blind and the
-    straight-line planner flies the mission (tests of the MAVLink side)."""
+    straight-line planner flies the mission (tests of the MAVLink side). Planning costs
+    simulated time: `compute="model"` prices its work, so a flight is the same on every run;
+    "wall" takes the wall time it took (avoidd.planning.compute)."""
     sim = SimVehicle(options or SimOptions(ekf_ready_s=2.0))
     harness = Harness(sim, step_s=0.01)
     onboard = None
@@ -98,8 +102,9 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
         companion = Companion(blind_config(config), harness.now)
     else:
         config = config or default_config()
-        planning = InlinePlanning(make_replanner(config), simulate_compute=True)
         seed = sim.options.seed
+        meter = make_meter(compute, seed=seed + 1)
+        planning = InlinePlanning(make_replanner(config, meter), simulate_compute=True)
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
         companion = Companion(config, harness.now, onboard.poses, planning)
         harness.add_ticker(onboard.tick)

@@ -128,13 +128,16 @@ def _jitter_goal(items: list[MissionItem], home: GeoPoint, rng: np.random.Genera
 
 
 def run_scenario(scenario: Scenario, *, config: Config | None = None,
-                 camera_fps: float = 15.0, timeout_s: float = 240.0) -> RunResult:
-    """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it."""
+                 camera_fps: float = 15.0, timeout_s: float = 240.0,
+                 compute: str = "model") -> RunResult:
+    """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it. `compute`
+    as for make_flight: "model" repeats exactly, "wall" measures this machine."""
     world, items = load_scenario(scenario)
     config = scenario_config(scenario.mode, config)
     options = scenario_options(scenario, world.spec.home)
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps)
+    flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps,
+                         compute=compute)
     error = ""
     try:
         flight.upload(items)

@@ -125,8 +125,14 @@ def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
     told = next(t for t, *_, text in f.gcs.statustexts if "no path" in text)
     assert any("no path" in t and "holding" in t for t in f.texts()), f.texts()
     f.harness.run_for(6.0)
-    after = [s for s in f.sim.track if told + 1.5 <= s.t_s <= told + 2.0]
-    assert after and max(math.hypot(s.vn_m_s, s.ve_m_s) for s in after) < 0.5  # it held
+    # Until a retry finds a path again (the room's far side may still be unseen), the
+    # vehicle brakes: it never speeds up, and given the time it comes to a stop.
+    again = min((t for t, _, _ in f.companion.sequencer.log.paths if t > told), default=math.inf)
+    held = [s for s in f.sim.track if told <= s.t_s < again]
+    speeds = [math.hypot(s.vn_m_s, s.ve_m_s) for s in held]
+    assert held and max(speeds) <= speeds[0] + 0.2, speeds
+    late = [v for sample, v in zip(held, speeds) if sample.t_s >= told + 1.5]
+    assert again - told < 2.0 or (late and late[0] < 0.5), speeds
     track = airborne(f.sim.track)
     assert min(math.hypot(s.north_m - 12.0, s.east_m) for s in track) > 1.8  # never got in
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))

@@ -67,13 +67,13 @@ def wall_with_gap(x_m: float = 3.0, gap=(1.5, 3.5)) -> octomap.OcTree:
 
 
 def world_of(tree: octomap.OcTree, start, goal, settings: PlannerSettings = SETTINGS,
-             near_center=None, near_m: float = NEAR_M) -> CollisionWorld:
+             near_center=None, near_m: float = NEAR_M, meter=None) -> CollisionWorld:
     """The collision world a planner gets for a leg start -> goal, the vehicle at start."""
     return CollisionWorld.from_tree(
         tree, resolution_m=RES, bounds=state_box(start, goal, settings),
         half_extents=settings.half_extents_yawfree,
         near_center=start if near_center is None else near_center, near_radius_m=near_m,
-        check_step_m=settings.check_step_m)
+        check_step_m=settings.check_step_m, meter=meter)
 
 
 def snapshot_of(tree: octomap.OcTree) -> MapSnapshot:
