@@ -21,6 +21,7 @@ the camera never sees it.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -35,6 +36,7 @@ from avoidd.planning.compute import WallMeter
 # Edge of the blocks (in cells) the reachability flood fill works on.
 _COARSE_CELLS = 4
 _OWN_REACH_M = 0.3
+_PAD_CELLS = 1  # see CollisionWorld.padded
 # Leaves this many voxels wide or more are rasterised by slicing, smaller ones by index.
 _SLICE_FROM = 8
 _OT_HEADER = b"# Octomap OcTree file"
@@ -287,6 +289,7 @@ class CollisionWorld:
         self._blocked = blocked
         self._near = near
         self.meter = meter or WallMeter()
+        self._padded: CollisionWorld | None = None
 
     @classmethod
     def from_tree(cls, tree: octomap.OcTree, *, resolution_m: float, bounds: Bounds,
@@ -356,6 +359,22 @@ class CollisionWorld:
         return cls(resolution_m=res, bounds=bounds, half_extents=h, blocked=blocked,
                    near=near, near_center=center, near_radius_m=near_radius_m,
                    map_t_s=map_t_s, check_step_m=check_step_m, meter=meter)
+
+    def padded(self) -> CollisionWorld:
+        """This world with every obstacle grown by one more voxel, for planning: a path
+        planned here survives the voxel or two that depth noise adds at obstacles' edges on
+        the next map updates, which the path is re-checked on with the true box (this
+        world). Built on first use; the near rule is the same."""
+        if self._padded is None:
+            grid = self._blocked
+            grown = _dilate_valid(np.pad(grid.cells, _PAD_CELLS, constant_values=True),
+                                  np.full(3, _PAD_CELLS))
+            self.meter.cells += grown.size
+            world = copy.copy(self)
+            world._blocked = _Grid(grown, grid.lo)
+            world._padded = world
+            self._padded = world
+        return self._padded
 
     def _cells(self, p: np.ndarray) -> np.ndarray:
         return np.floor(p / self.resolution_m).astype(np.int64)

@@ -2,6 +2,8 @@
 
 Staged (the default): the straight line when it is valid; else RRTConnect for
 `feasible_budget_s`, simplified and smoothed; else the configured planner with what is left.
+All of it is tried first with obstacles grown by a voxel (CollisionWorld.padded), for half
+the feasible budget, so that depth noise on the next maps does not block the new path.
 `refine` later runs the configured optimising planner (InformedRRT*, BIT*, AORRTC) and keeps
 its path only when it is clearly shorter. Thesis mode (`staged=False`) runs the configured
 planner alone for the whole budget and returns its raw path, for comparison with the thesis.
@@ -50,6 +52,8 @@ _EXTRA_TRIES_S = 0.03
 # seen-free space may be valid, and long extensions out of it mostly fail (2 m found a
 # first path in the dense field twice as often as 4 m within 80 ms).
 _FEASIBLE_RANGE_M = 2.0
+# How far a start inside the grown obstacles may step out of them (a voxel and a half).
+_STEP_OUT_M = 0.15
 
 
 class _SegmentCheck(ob.MotionValidator):
@@ -101,8 +105,13 @@ class OmplPlanner:
         prefix, s, g = ends
         if math.dist(s, g) < _SAME_POINT_M:  # already there (perhaps after a repair hop)
             return Path(tuple(prefix if len(prefix) > 1 else prefix + [g]), source="straight")
-        result = self._staged(s, g, world, deadline) if self.settings.staged \
-            else self._thesis(s, g, world, budget_s)
+        result = None
+        if self.settings.staged:
+            roomy_end = min(deadline, t0 + self.settings.feasible_budget_s / 2)
+            result = self._roomy(s, g, world, roomy_end)
+        if result is None:
+            result = self._staged(s, g, world, deadline) if self.settings.staged \
+                else self._thesis(s, g, world, budget_s)
         if isinstance(result, PlanningFailure):
             return result
         points, source = result
@@ -120,6 +129,10 @@ class OmplPlanner:
             return None
         prefix, s, g = pts[:first], pts[first], pts[-1]  # keep a repair hop as it is
         staged = self.settings.staged  # thesis mode: the planner's raw path, no smoothing
+        if staged:
+            padded = world.padded()
+            if padded.valid_point(*s) and padded.valid_point(*g):
+                world = padded
         candidates = []
         if staged and world.path_valid(pts[first:]):
             candidates.append(smooth(pts[first:], world.motion_valid))
@@ -167,8 +180,27 @@ class OmplPlanner:
             goal = fixed
         return prefix, start, goal
 
-    def _staged(self, s: NED, g: NED, world: CollisionWorld,
-                deadline: float) -> tuple[list[NED], str] | PlanningFailure:
+    def _roomy(self, s: NED, g: NED, world: CollisionWorld,
+               deadline: float) -> tuple[list[NED], str] | None:
+        """The feasible stage with a voxel to spare (see the module docstring), or None.
+        A start just inside the grown obstacles first steps out of them, if it can."""
+        padded = world.padded()
+        if not padded.valid_point(*g):
+            return None
+        prefix = [s]
+        if not padded.valid_point(*s):
+            fixed = padded.repair(s, _STEP_OUT_M)
+            if fixed is None or not world.motion_valid(s, fixed):
+                return None
+            prefix.append(fixed)
+        result = self._staged(prefix[-1], g, padded, deadline, fallback=False)
+        if isinstance(result, PlanningFailure):
+            return None
+        points, source = result
+        return prefix + points[1:], source
+
+    def _staged(self, s: NED, g: NED, world: CollisionWorld, deadline: float,
+                fallback: bool = True) -> tuple[list[NED], str] | PlanningFailure:
         if world.motion_valid(s, g):
             return [s, g], "straight"
         # RRTConnect's first path is random in shape, its side of an obstacle a coin toss:
@@ -191,6 +223,8 @@ class OmplPlanner:
             found.append(self._polish(run.points, world))
         if found:
             return min(found, key=_length), "rrt_connect"
+        if not fallback:
+            return PlanningFailure(PLANNER_TIMED_OUT, "no quick path")
         if not world.reachable(s, g):
             return PlanningFailure(NO_PATH_FOUND, "the goal is cut off from the start")
         run = self._solve(self.name, world, s, g, deadline - clock(),

@@ -230,3 +230,22 @@ def test_bounds_and_fence():
     assert inside.tolist() == [True, True, False, False]
     with pytest.raises(ValueError):
         Bounds(np.array([1.0, 0, 0]), np.array([0.0, 0, 0]))
+
+
+def test_the_padded_world_grows_every_obstacle_by_one_voxel():
+    # Across the 2 m gap of the wall: valid states in the padded world are exactly those of
+    # the world with a voxel more from either side of the gap.
+    world = world_of(wall_with_gap(), START, (6.0, 0.0, -1.5))
+    padded = world.padded()
+    assert world.padded() is padded and padded.padded() is padded
+    ys = np.round(np.arange(0.0, 5.0, RES) + RES / 2, 3)
+    line = np.stack([np.full_like(ys, 3.1), ys, np.full_like(ys, -1.5)], axis=1)
+    free = ys[world.valid(line)]
+    roomy = ys[padded.valid(line)]
+    assert len(free) >= 5
+    assert list(roomy) == list(free[1:-1])
+    # States that collide stay invalid, and so does unseen space near the vehicle.
+    assert not padded.valid(line[~world.valid(line)]).any()
+    tree = free_tree(radius_m=1.0)
+    near = world_of(tree, START, (6.0, 0.0, -1.5), near_m=NEAR_M)
+    assert not near.valid_point(2.5, 0.0, -1.5) and not near.padded().valid_point(2.5, 0.0, -1.5)

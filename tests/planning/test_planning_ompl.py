@@ -30,6 +30,7 @@ from avoidd.planning.base import (
     PlanningFailure,
 )
 from avoidd.planning.collision import CollisionWorld
+from avoidd.planning.compute import ModelMeter
 from avoidd.planning.ompl_planner import OmplPlanner
 from avoidd.planning.registry import make_planner
 from avoidd.planning.settings import OMPL_PLANNERS, PlannerSettings
@@ -256,3 +257,21 @@ def test_dense_field_with_the_near_rule():
 
 def test_resolution_matches_the_scenes():
     assert RES == 0.1 and SETTINGS.check_step_m <= RES / 2
+
+
+def test_paths_keep_a_voxel_to_spare_where_there_is_room(wall):
+    _, world = wall
+    path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+    assert isinstance(path, Path) and _through_gap(path.points)
+    assert world.padded().path_valid(path.points)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_gap_only_the_true_box_fits_through_is_still_passed(seed):
+    # 1.3 m: about 0.2 m of room for the box's centre, none once grown by a voxel. Planned
+    # on modelled compute time, so each seed's outcome is the same on every run.
+    world = world_of(wall_with_gap(gap=(1.5, 2.8)), START, GOAL, meter=ModelMeter(seed))
+    assert not world.padded().motion_valid((3.1, 2.15, -1.5), (3.1, 2.15, -1.5))
+    path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+    assert isinstance(path, Path), path
+    assert world.path_valid(path.points) and _through_gap(path.points)

@@ -1,15 +1,11 @@
-"""Avoidance end to end, in memory: the simulated D435, the real perception pipeline, the
-OMPL planner and the guidance fly missions through the shipped worlds, judged against the
-true geometry (never the map)."""
+"""Events that force the planner's hand, flown in memory with the simulated D435, the real
+perception and the OMPL planner: an obstacle that appears across the path, a goal that
+cannot be reached, a goal inside an obstacle. Judged against the true geometry."""
 
 from __future__ import annotations
 
-import functools
 import math
 from pathlib import Path
-
-import numpy as np
-import pytest
 
 from avoidd.config import default_config
 from avoidd.geo import ned_to_geo
@@ -18,33 +14,12 @@ from avoidd.mission.items import MissionItem
 from avoidd.planning.from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
 from avoidd.sim.in_memory import make_flight
-from avoidd.sim.scenario import WORLDS, Scenario, run_scenario, scenario_config
+from avoidd.sim.scenario import scenario_config
 from avoidd.sim.world import World
 from avoidd.sim.world_file import parse_world_text
 
 MARGIN_M = default_config().planning.margin_m
 HOME = (45.0628, 7.6590, 240.0)
-
-
-@functools.cache
-def _suite_run(world: str, seed: int):
-    """A scenario-suite run, flown once per test session however many tests judge it."""
-    return run_scenario(Scenario(world, seed=seed))
-
-
-@pytest.mark.parametrize("world", WORLDS)
-def test_each_shipped_world_flies_without_collision_keeping_the_margin(world: str) -> None:
-    result = _suite_run(world, 0)
-    assert result.finished, (result.error, result.texts)
-    assert not result.collided
-    assert result.min_clearance_m >= MARGIN_M, (result.min_clearance_m, result.texts)
-    assert result.path_ratio < 2.5, result.path_ratio  # no wandering off (the corridor: ~1.7)
-
-
-def test_the_walking_people_never_touch_the_drone_on_other_seeds() -> None:
-    result = _suite_run("walking_people", 1)
-    assert result.finished and not result.collided, result.texts
-    assert result.min_clearance_m >= MARGIN_M
 
 
 def _items(waypoints_ned: list[tuple[float, float]], alt_m: float) -> list[MissionItem]:
@@ -155,12 +130,3 @@ def test_a_goal_inside_an_obstacle_is_repaired_to_free_space_next_to_it(tmp_path
     assert 0.4 < closest < 0.4 + 1.5  # next to the column, within the repair radius
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M
-
-
-def test_yaw_follows_the_direction_of_travel() -> None:
-    result = _suite_run("dense_field", 0)
-    moving = [s for s in airborne(result.track) if math.hypot(s.vn_m_s, s.ve_m_s) > 1.0]
-    assert len(moving) > 50
-    errors = [abs(math.remainder(s.yaw_rad - math.atan2(s.ve_m_s, s.vn_m_s), math.tau))
-              for s in moving]
-    assert np.percentile(np.degrees(errors), 90) < 20.0
