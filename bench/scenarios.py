@@ -27,6 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from avoidd.config import Config, load_config  # noqa: E402
 from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, run_scenario  # noqa: E402
 from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
 
@@ -50,9 +51,9 @@ def _row(r: RunResult) -> dict:
     }
 
 
-def _run(job: tuple[Scenario, str | None, str]) -> RunResult:
-    scenario, out, compute = job
-    result = run_scenario(scenario, compute=compute)
+def _run(job: tuple[Scenario, str | None, str, Config | None]) -> RunResult:
+    scenario, out, compute, config = job
+    result = run_scenario(scenario, config=config, compute=compute)
     if out is not None:
         s = scenario
         kinds = ["planned" if reason == "new" else "replanned" for _, _, reason in result.paths]
@@ -87,6 +88,9 @@ def main() -> int:
     parser.add_argument("--no-png", action="store_true")
     parser.add_argument("--compute", choices=("wall", "model"), default="wall",
                         help="what planning costs in simulated time (see above)")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="a config.yaml to fly instead of the shipped defaults (the "
+                             "suite still sets the camera mode and guidance.mode)")
     args = parser.parse_args()
     _one_process_per_core()
     seeds = 1 if args.quick else args.seeds
@@ -99,7 +103,9 @@ def main() -> int:
     if out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     thesis_seeds = seeds if args.thesis_seeds is None else min(seeds, args.thesis_seeds)
-    jobs = [(Scenario(w, seed, mode), out, args.compute) for seed in range(seeds) for w in worlds
+    config = load_config(args.config) if args.config else None
+    jobs = [(Scenario(w, seed, mode), out, args.compute, config)
+            for seed in range(seeds) for w in worlds
             for mode in modes if mode != "thesis" or seed < thesis_seeds]
     started = time.perf_counter()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:

@@ -9,6 +9,7 @@ replan never waits for an optimiser.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
@@ -59,7 +60,8 @@ class Planner(Protocol):
         """A safe path from `start` to `goal` in `world` within `budget_s` of wall time."""
         ...
 
-    def refine(self, path: Path, world: CollisionWorld | None,
-               budget_s: float) -> Path | None:
-        """A shorter safe path with the same ends, or None when none was found in time."""
+    def refine(self, path: Path, world: CollisionWorld | None, budget_s: float,
+               stop: Callable[[], bool] | None = None) -> Path | None:
+        """A shorter safe path with the same ends, or None when none was found in time.
+        `stop()` true ends it early (new input waits: latency comes first)."""
         ...

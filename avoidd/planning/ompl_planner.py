@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import gc
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ompl import base as ob
@@ -52,6 +52,9 @@ _EXTRA_TRIES_S = 0.03
 # seen-free space may be valid, and long extensions out of it mostly fail (2 m found a
 # first path in the dense field twice as often as 4 m within 80 ms).
 _FEASIBLE_RANGE_M = 2.0
+# A path with the spare voxel this much longer than the straight line is compared with one
+# planned without it.
+_DETOUR = 1.2
 # How far a start inside the grown obstacles may step out of them (a voxel and a half).
 _STEP_OUT_M = 0.15
 
@@ -107,10 +110,20 @@ class OmplPlanner:
             return Path(tuple(prefix if len(prefix) > 1 else prefix + [g]), source="straight")
         result = None
         if self.settings.staged:
-            roomy_end = min(deadline, t0 + self.settings.feasible_budget_s / 2)
-            result = self._roomy(s, g, world, roomy_end)
+            feasible_end = min(deadline, t0 + self.settings.feasible_budget_s)
+            result = self._roomy(s, g, world, (t0 + feasible_end) / 2)
+            if result is not None and _length(result[0]) > _DETOUR * math.dist(s, g):
+                # The spare voxel may cost a long way round a gap only the true box fits
+                # through (a corridor): try the true box too, and keep a clearly shorter path.
+                tight = self._staged(s, g, world, feasible_end, fallback=False)
+                if not isinstance(tight, PlanningFailure) and \
+                        _length(tight[0]) < _length(result[0]) / _DETOUR:
+                    result = tight
         if result is None:
-            result = self._staged(s, g, world, deadline) if self.settings.staged \
+            # Without the spare voxel the plan gets its whole budget still: a hard scene
+            # (a tight gap) needs the fallback planner, which comes last.
+            spent = world.meter.now() - t0
+            result = self._staged(s, g, world, deadline + spent) if self.settings.staged \
                 else self._thesis(s, g, world, budget_s)
         if isinstance(result, PlanningFailure):
             return result
@@ -118,8 +131,8 @@ class OmplPlanner:
         return Path(tuple(prefix + points[1:]), source=source,
                     compute_ms=(world.meter.now() - t0) * 1e3)
 
-    def refine(self, path: Path, world: CollisionWorld | None,
-               budget_s: float) -> Path | None:
+    def refine(self, path: Path, world: CollisionWorld | None, budget_s: float,
+               stop: Callable[[], bool] | None = None) -> Path | None:
         if world is None or len(path.points) < 2 or budget_s <= 0:
             return None
         t0 = world.meter.now()
@@ -137,7 +150,7 @@ class OmplPlanner:
         if staged and world.path_valid(pts[first:]):
             candidates.append(smooth(pts[first:], world.motion_valid))
         if self.name != "rrt_connect":
-            run = self._solve(self.name, world, s, g, budget_s, satisfice=False)
+            run = self._solve(self.name, world, s, g, budget_s, satisfice=False, stop=stop)
             if run.points is not None:
                 candidates.append(self._polish(run.points, world) if staged else run.points)
         valid = [c for c in candidates if world.path_valid(c)
@@ -269,7 +282,8 @@ class OmplPlanner:
         return p
 
     def _solve(self, name: str, world: CollisionWorld, start: NED, goal: NED,
-               budget_s: float, satisfice: bool, range_m: float | None = None) -> _Run:
+               budget_s: float, satisfice: bool, range_m: float | None = None,
+               stop: Callable[[], bool] | None = None) -> _Run:
         """One SimpleSetup, built, solved and dropped. `satisfice` stops optimising
         planners at their first exact path."""
         if budget_s <= 0:
@@ -305,7 +319,7 @@ class OmplPlanner:
         ss.setPlanner(self._planner(name, si, range_m or self.settings.range_m))
         try:
             ss.setup()
-            status = ss.solve(_until(world.meter, budget_s)).getStatus()
+            status = ss.solve(_until(world.meter, budget_s, stop)).getStatus()
             points = None
             if ss.haveExactSolutionPath():
                 points = self._exact_points(ss, si, world, start, goal, simplify=satisfice)
@@ -336,15 +350,17 @@ class OmplPlanner:
         return points
 
 
-def _until(meter: WallMeter, budget_s: float) -> float | ob.PlannerTerminationCondition:
-    """`budget_s` for OMPL: wall seconds as they are, or a condition on modelled time."""
-    if not meter.deterministic:
+def _until(meter: WallMeter, budget_s: float, stop: Callable[[], bool] | None = None
+           ) -> float | ob.PlannerTerminationCondition:
+    """`budget_s` for OMPL: wall seconds as they are (OMPL's own timer), or a condition on
+    the meter's time, which also ends when `stop()` is true."""
+    if not meter.deterministic and stop is None:
         return budget_s
     end = meter.now() + budget_s
 
     def done() -> bool:
         meter.polls += 1  # priced too, so a planner that checks nothing still runs out
-        return meter.now() >= end
+        return meter.now() >= end or (stop is not None and stop())
 
     return ob.PlannerTerminationCondition(done)
 

@@ -1,10 +1,11 @@
 """The planner process: the Replanner beside the MAVLink and perception processes.
 
 OMPL's solve holds the GIL for its whole budget, so planning gets its own process, like
-perception: the setpoint loop never waits for a plan. The daemon forwards each map export
-and the sequencer's requests and progress through one queue; updates come back through
-another. The process exits when the daemon dies, and clears its Python<->C++ references
-before exit so nanobind reports no leaks.
+perception: the setpoint loop never waits for a plan. The daemon forwards map exports
+through one queue and the sequencer's requests and progress through another; updates come
+back through a third. A map waiting cuts a refinement short, so a blocked path never waits
+for the optimiser. The process exits when the daemon dies, and clears its Python<->C++
+references before exit so nanobind reports no leaks.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ log = logging.getLogger(__name__)
 _WAIT_S = 0.01
 
 
-def planner_main(config: Config, inbox: mp.Queue, outbox: mp.Queue, stop, clock: Clock,
-                 log_level: str = "INFO") -> None:
+def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Queue, stop,
+                 clock: Clock, log_level: str = "INFO") -> None:
     logging.basicConfig(level=log_level, format="%(asctime)s %(levelname)s planner: "
                                                 "%(message)s")
     from avoidd.planning.from_config import make_replanner
@@ -38,13 +39,14 @@ def planner_main(config: Config, inbox: mp.Queue, outbox: mp.Queue, stop, clock:
 
     route_ompl_log()
     replanner = make_replanner(config)
+    replanner.interrupt = lambda: not maps.empty()
     parent = os.getppid()
     try:
         while not stop.is_set():
             if os.getppid() != parent:
                 log.warning("the daemon is gone: the planner stops")
                 break
-            _drain(inbox, replanner)
+            _drain(maps, inbox, replanner)
             for update in replanner.step(clock.now()):
                 with contextlib.suppress(queue.Full):
                     outbox.put_nowait(update)
@@ -54,23 +56,24 @@ def planner_main(config: Config, inbox: mp.Queue, outbox: mp.Queue, stop, clock:
         gc.collect()
 
 
-def _drain(inbox: mp.Queue, replanner: Any) -> None:
-    """Apply every message waiting (blocking briefly for the first): the newest map and
-    progress win, requests and cancels apply in order."""
-    try:
-        messages = [inbox.get(timeout=_WAIT_S)]
-    except queue.Empty:
-        return
-    messages += drain(inbox)
+def _drain(maps: mp.Queue, inbox: mp.Queue, replanner: Any) -> None:
+    """Apply every message waiting (blocking briefly for the first control message when no
+    map waits): requests and cancels in order, then the newest progress and map."""
+    exports = drain(maps)
+    messages = drain(inbox)
+    if not exports and not messages:
+        with contextlib.suppress(queue.Empty):
+            messages = [inbox.get(timeout=_WAIT_S)] + drain(inbox)
+        exports = drain(maps)
     for kind, *args in messages:
-        if kind == "map":
-            replanner.on_map(*args)
-        elif kind == "request":
+        if kind == "request":
             replanner.request(*args)
         elif kind == "cancel":
             replanner.cancel()
         elif kind == "progress":
             replanner.progress(*args)
+    if exports:
+        replanner.on_map(exports[-1])
 
 
 class PlannerProcess:
@@ -78,12 +81,13 @@ class PlannerProcess:
 
     def __init__(self, config: Config, clock: Clock, log_level: str = "INFO") -> None:
         ctx = mp.get_context("spawn")
+        self._maps: mp.Queue = ctx.Queue(maxsize=8)
         self._inbox: mp.Queue = ctx.Queue(maxsize=64)
         self._outbox: mp.Queue = ctx.Queue(maxsize=64)
         self._stop = ctx.Event()
         self._proc = ctx.Process(target=planner_main, name="avoidd-planner", daemon=True,
-                                 args=(config, self._inbox, self._outbox, self._stop, clock,
-                                       log_level))
+                                 args=(config, self._maps, self._inbox, self._outbox,
+                                       self._stop, clock, log_level))
 
     def start(self) -> None:
         self._proc.start()
@@ -99,7 +103,10 @@ class PlannerProcess:
             log.warning("planner busy: dropped a %s message", message[0])
 
     def submit_map(self, export: MapExport, now: float) -> None:
-        self._send("map", export)
+        try:
+            self._maps.put_nowait(export)
+        except queue.Full:
+            log.warning("planner busy: dropped a map")
 
     def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None:
         self._send("request", leg_id, start, goal)

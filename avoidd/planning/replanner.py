@@ -91,6 +91,7 @@ class _Leg:
     path_id: int = 0
     final: bool = False
     refine: bool = False
+    refine_spent_s: float = 0.0  # on the current path, over refinements cut short
     failed: bool = False
     planned_s: float = -math.inf
     blocked_prefix: list[NED] | None = None  # a replan is due from the end of this
@@ -107,6 +108,9 @@ class Replanner:
         what compute time is (avoidd.planning.compute); the wall clock unless given."""
         self.settings = settings
         self.meter = meter or WallMeter()
+        # Set by whoever runs the Replanner: true when new input waits, which cuts a
+        # refinement short (a blocked path must not wait for an optimiser).
+        self.interrupt: Callable[[], bool] | None = None
         self.planner = planner
         self.needs_map = needs_map
         self._build = build_world or self._collision_world
@@ -266,6 +270,7 @@ class Replanner:
                 math.dist(result.goal, leg.goal) >= math.dist(leg.path.goal, leg.goal) - 0.5:
             return []  # extending got no closer to the goal: keep flying the current path
         leg.refine = result.source not in ("straight", self.planner.name)
+        leg.refine_spent_s = 0.0
         return [self._install(leg, result, reason, compute_ms)]
 
     def _refine(self, leg: _Leg) -> list[Update]:
@@ -277,8 +282,14 @@ class Replanner:
         prefix = self._committed(points, s_ref)
         s_commit = s_ref + length(prefix)
         tail = Path(tuple(cut(points, s_commit)), source=leg.path.source)
-        better = self.planner.refine(tail, self.world, self.settings.refine_budget_s)
+        left = self.settings.refine_budget_s - leg.refine_spent_s
+        better = self.planner.refine(tail, self.world, left, stop=self.interrupt)
+        leg.refine_spent_s += self.meter.now() - started
         if better is None:
+            # Cut short by a new map: try again once that map is dealt with, within the
+            # budget left (a refinement is a fresh solve, so little is lost).
+            leg.refine = (self.interrupt is not None and self.interrupt()
+                          and leg.refine_spent_s < 0.75 * self.settings.refine_budget_s)
             return []
         path = Path(tuple(prefix[:-1]) + better.points, source=better.source)
         return [self._install(leg, path, "refined", (self.meter.now() - started) * 1e3)]

@@ -7,6 +7,7 @@ simulated flights repeatable (avoidd.planning.compute)."""
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 from avoidd.mapping.snapshot import MapExport
@@ -28,7 +29,13 @@ class InlinePlanning:
         self.simulate_compute = simulate_compute
         self._busy_until = -1.0
         self._pending: list[Update] = []
+        self._next_map_s = math.inf
         self.compute_s_total = 0.0
+
+    def expect_map(self, at_s: float) -> None:
+        """The next map arrives at `at_s`: work still running then is cut short where it
+        can be (a refinement), as the planner process cuts it when a map waits."""
+        self._next_map_s = at_s
 
     def submit_map(self, export: MapExport, now: float) -> None:
         """A new map: work on it now, as the planner process would on its arrival."""
@@ -70,6 +77,9 @@ class InlinePlanning:
             return
         meter = self.replanner.meter
         started = meter.now()
+        if self.simulate_compute:
+            due = self._next_map_s
+            self.replanner.interrupt = lambda: now + meter.now() - started >= due
         updates = self.replanner.step(now)
         spent = meter.now() - started
         self.compute_s_total += spent

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from avoidd.planning.base import NED, Path, PlanningFailure
 
 
@@ -12,5 +14,6 @@ class StraightLinePlanner:
              budget_s: float) -> Path | PlanningFailure:
         return Path((start, goal), source="straight")
 
-    def refine(self, path: Path, world: object | None, budget_s: float) -> Path | None:
+    def refine(self, path: Path, world: object | None, budget_s: float,
+               stop: Callable[[], bool] | None = None) -> Path | None:
         return None

@@ -85,6 +85,7 @@ class OnboardPerception:
             self.stats.report_s += time.perf_counter() - started
             self.stats.reports += 1
             self.stats.leaves.append(export.num_leaves)
+            self.planning.expect_map(self._next_report_s)
             self.planning.submit_map(export, now)
 
     def _frame(self, now: float) -> None:

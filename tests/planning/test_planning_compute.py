@@ -57,3 +57,19 @@ def test_the_wall_meter_counts_but_reads_the_clock():
 def test_an_unknown_meter_kind_is_named():
     with pytest.raises(ValueError, match="'wall' or 'model'.*'fast'"):
         make_meter("fast")
+
+
+def test_a_refinement_ends_as_soon_as_it_is_told_to_stop():
+    # The planner process stops a refinement when a map waits; so does the simulator when
+    # the next map is due. Without the stop, the optimiser spends its whole budget.
+    meter = ModelMeter(seed=3)
+    world = world_of(wall_with_gap(), START, GOAL, meter=meter)
+    planner = OmplPlanner()
+    path = planner.plan(START, GOAL, world, 0.3)
+    assert isinstance(path, Path)
+    spent = []
+    for stop in (lambda: True, None):
+        t0 = meter.now()
+        planner.refine(path, world, 0.3, stop=stop)
+        spent.append(meter.now() - t0)
+    assert spent[0] < 0.02 and spent[1] >= 0.3

@@ -71,7 +71,7 @@ class FakePlanner:
         mid = tuple((np.add(start, end) / 2) + np.array([0.0, 1.0, 0.0]))
         return Path((tuple(start), mid, tuple(end)), source="rrt_connect")
 
-    def refine(self, path, world, budget_s):
+    def refine(self, path, world, budget_s, stop=None):
         return Path((path.points[0], path.points[-1]), source="informed_rrt_star")
 
 
