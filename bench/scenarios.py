@@ -28,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.config import Config, load_config  # noqa: E402
-from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, run_scenario  # noqa: E402
+from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, p95, run_scenario  # noqa: E402
 from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
 
 COLUMNS = [
@@ -159,11 +159,10 @@ def _summary(results: list[RunResult]) -> dict:
     thesis = {(r.scenario.world, r.scenario.seed): r for r in results
               if r.scenario.mode == "thesis"}
     latencies = sorted(x for r in ours for x in r.latencies_ms)
+    brakes = [x for r in ours for x in r.brake_latencies_ms]
     ratios = [r.mission_s / thesis[(r.scenario.world, r.scenario.seed)].mission_s
               for r in ours if (r.scenario.world, r.scenario.seed) in thesis
               and r.finished and thesis[(r.scenario.world, r.scenario.seed)].finished]
-    p95 = latencies[min(len(latencies) - 1, math.ceil(0.95 * len(latencies)) - 1)] \
-        if latencies else math.nan
     return {
         "runs": len(ours),
         "finished": sum(r.finished for r in ours),
@@ -171,7 +170,8 @@ def _summary(results: list[RunResult]) -> dict:
         "min_clearance_m": round(min((r.min_clearance_m for r in ours), default=math.nan), 3),
         "replans": sum(r.replans for r in ours),
         "replan_p50_ms": round(latencies[len(latencies) // 2], 1) if latencies else None,
-        "replan_p95_ms": round(p95, 1) if latencies else None,
+        "replan_p95_ms": round(p95(latencies), 1) if latencies else None,
+        "brake_p95_ms": round(p95(brakes), 1) if brakes else None,
         "path_ratio_median": round(median([r.path_ratio for r in ours]), 3),
         "mission_s_median": round(median([r.mission_s for r in ours]), 2),
         "thesis_runs": len(thesis),

@@ -94,12 +94,14 @@ class _Leg:
 
 @dataclass
 class FlightLog:
-    """What planning did in flight, for reports: paths flown and replan latencies."""
+    """What planning did in flight, for reports: paths flown and latencies (from the map
+    that showed a block to the brake, and to the first setpoint of the new path)."""
 
     paths: list[tuple[float, tuple[NED, ...], str]] = field(default_factory=list)
     replans: int = 0
     failures: int = 0
     latencies_s: list[float] = field(default_factory=list)
+    brake_latencies_s: list[float] = field(default_factory=list)
 
 
 class MissionSequencer:
@@ -392,6 +394,8 @@ class MissionSequencer:
         elif isinstance(update, FreeUpdate):
             if update.path_id != leg.path_id or leg.follower is None:
                 return
+            if update.blocked:
+                self.log.brake_latencies_s.append(now - update.map_t_s)
             if update.blocked and self.settings.mode == "thesis":
                 leg.follower = None  # the thesis's method: hover while the planner works
                 return

@@ -60,6 +60,7 @@ class RunResult:
     replans: int
     failures: int
     latencies_ms: list[float]
+    brake_latencies_ms: list[float]
     cpu_s: float
     wall_s: float
     sim_s: float
@@ -77,7 +78,7 @@ class RunResult:
 
     @property
     def replan_p95_ms(self) -> float:
-        return _p95(self.latencies_ms)
+        return p95(self.latencies_ms)
 
 
 def scenario_config(mode: str, base: Config | None = None) -> Config:
@@ -164,7 +165,8 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         scenario=scenario, finished=not error, collided=seen.collided,
         min_clearance_m=seen.min_m, flown_m=flown, optimum_m=optimum.length_m,
         mission_s=mission_s, replans=log.replans, failures=log.failures,
-        latencies_ms=[x * 1000.0 for x in log.latencies_s], cpu_s=cpu_s, wall_s=wall_s,
+        latencies_ms=[x * 1000.0 for x in log.latencies_s],
+        brake_latencies_ms=[x * 1000.0 for x in log.brake_latencies_s], cpu_s=cpu_s, wall_s=wall_s,
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
         waypoints=legs, optimum_points=list(optimum.points), world=world, error=error)
 
@@ -232,7 +234,7 @@ def _flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     return length, track[end].t_s - track[armed].t_s
 
 
-def _p95(values: list[float]) -> float:
+def p95(values: list[float]) -> float:
     if not values:
         return math.nan
     ordered = sorted(values)

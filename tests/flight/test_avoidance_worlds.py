@@ -41,9 +41,14 @@ def test_the_walking_people_never_touch_the_drone_on_other_seeds() -> None:
 
 
 def test_yaw_follows_the_direction_of_travel() -> None:
+    # The camera looks where the vehicle goes: its yaw leads the turns along the path (it
+    # looks 1 m ahead), so it is judged against where the vehicle is half a second later.
     result = _suite_run("dense_field", 0)
-    moving = [s for s in airborne(result.track) if math.hypot(s.vn_m_s, s.ve_m_s) > 1.0]
-    assert len(moving) > 50
-    errors = [abs(math.remainder(s.yaw_rad - math.atan2(s.ve_m_s, s.vn_m_s), math.tau))
-              for s in moving]
+    track = airborne(result.track)
+    step = round(0.5 / (track[1].t_s - track[0].t_s))
+    errors = [abs(math.remainder(s.yaw_rad - math.atan2(later.east_m - s.east_m,
+                                                        later.north_m - s.north_m), math.tau))
+              for s, later in zip(track, track[step:]) if math.hypot(s.vn_m_s, s.ve_m_s) > 1.0]
+    assert len(errors) > 50
     assert np.percentile(np.degrees(errors), 90) < 20.0
+    assert np.degrees(max(errors)) < 45.0  # never sideways
