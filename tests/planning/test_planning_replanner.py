@@ -9,6 +9,7 @@ import numpy as np
 
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NO_PATH_FOUND, Path, PlanningFailure
+from avoidd.planning.compute import CALL_S, ModelMeter
 from avoidd.planning.replanner import (
     FreeUpdate,
     PathUpdate,
@@ -230,3 +231,29 @@ def test_cancel_stops_planning() -> None:
     r.cancel()
     r.on_map(_export(0.1))
     assert r.step(0.1) == [] and planner.calls == []
+
+
+def test_a_refinement_cut_short_by_a_map_resumes_within_its_budget() -> None:
+    # Each refinement here is cut short by a waiting map after 0.1 s of (modelled) compute;
+    # it is tried again after the map, until three quarters of its 0.25 s budget are spent.
+    meter = ModelMeter()
+    planner = FakePlanner()
+    r = Replanner(ReplanSettings(PlannerSettings(), refine_budget_s=0.25), planner,
+                  build_world=lambda export, *_: FakeWorld(export.t_s), meter=meter)
+    budgets = []
+
+    def refine(path, world, budget_s, stop=None):
+        budgets.append(budget_s)
+        meter.calls += round(0.1 / CALL_S)
+        assert stop is not None and stop()
+        return None
+
+    planner.refine = refine
+    r.interrupt = lambda: True
+    r.request(1, START, GOAL)
+    r.on_map(_export(0.1))
+    (update,) = r.step(0.1)
+    assert update.path.source == "rrt_connect" and r.has_work
+    assert r.step(0.2) == [] and r.has_work
+    assert r.step(0.3) == [] and not r.has_work
+    assert [round(b, 3) for b in budgets] == [0.25, 0.15]
