@@ -43,6 +43,7 @@ WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
 _WAIT_NOTICE_S = 3.0
 _REPEAT_NOTICE_S = 10.0
+_FACE_MIN_M = 1.0  # nearer goals: no turn while holding (the heading would be noise)
 _TAKEOFF_RETRY_S = 2.0
 _OUR_COMMANDS = {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_SET_MODE}
 
@@ -364,7 +365,7 @@ class MissionSequencer:
         return now - leg.reached_s >= hold_s
 
     def _wait_for_path(self, leg: _Leg, here: NED, now: float) -> None:
-        self._hold(here, now)
+        self._hold(here, now, face=leg.goal)
         if not leg.requested and now >= self._retry_plan_s:
             self.planning.request(leg.leg_id, here, leg.goal, now)
             leg.requested, leg.asked_s = True, now
@@ -421,12 +422,19 @@ class MissionSequencer:
             self.port.statustext(text, WARNING)
             self._last_failure_text, self._last_failure_told_s = text, now
 
-    def _hold(self, here: NED, now: float) -> None:
+    def _hold(self, here: NED, now: float, face: NED | None = None) -> None:
         """Hold where the vehicle is when the hold begins (its last target may lie toward
-        what blocked the path), and keep that point while holding, so it does not creep."""
+        what blocked the path), and keep that point while holding, so it does not creep.
+        Waiting for a path, it turns in place to `face` the goal: the camera then sees the
+        way the next path must take (a path fails most often on what it has not seen, and
+        a vehicle that braked on a path back is looking the wrong way)."""
         if self._hold_at is None:
             self._hold_at = here
-        self._send(Setpoint(self._hold_at), now)
+        yaw = None
+        if face is not None and math.hypot(face[0] - self._hold_at[0],
+                                           face[1] - self._hold_at[1]) > _FACE_MIN_M:
+            yaw = math.atan2(face[1] - self._hold_at[1], face[0] - self._hold_at[0])
+        self._send(Setpoint(self._hold_at, yaw_rad=yaw), now)
 
     def _send(self, sp: Setpoint, now: float, from_path: bool = False) -> None:
         if from_path:
