@@ -411,7 +411,7 @@ class MissionSequencer:
         self.log.failures += 1
         leg.follower = None
         leg.requested = False
-        self._hold(here, now)
+        self._hold(here, now, face=leg.goal)
         self._retry_plan_s = now + self.settings.retry_s
         detail = f": {failed.failure.detail}" if failed.failure.detail else ""
         text = f"no path ({failed.failure.kind}){detail}: holding"

@@ -99,6 +99,11 @@ def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
              until=lambda f: any("no path" in t for t in f.texts()), timeout_s=90)
     told = next(t for t, *_, text in f.gcs.statustexts if "no path" in text)
     assert any("no path" in t and "holding" in t for t in f.texts()), f.texts()
+    # It holds facing the goal, so the camera looks at what stands in the way.
+    hold = f.companion.sequencer.last_setpoint
+    north, east, _ = hold.position_ned
+    assert hold.velocity_ned == (0.0, 0.0, 0.0)
+    assert math.isclose(hold.yaw_rad, math.atan2(0.0 - east, 12.0 - north), abs_tol=0.01)
     f.harness.run_for(6.0)
     # Until a retry finds a path again (the room's far side may still be unseen), the
     # vehicle brakes: it never speeds up, and given the time it comes to a stop.
