@@ -259,11 +259,18 @@ def test_resolution_matches_the_scenes():
     assert RES == 0.1 and SETTINGS.check_step_m <= RES / 2
 
 
-def test_paths_keep_a_voxel_to_spare_where_there_is_room(wall):
-    _, world = wall
-    path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
-    assert isinstance(path, Path) and _through_gap(path.points)
-    assert world.padded().path_valid(path.points)
+def test_paths_keep_a_voxel_to_spare_where_there_is_room():
+    # Through the 2 m gap, the attempt with the spare voxel (half the feasible budget) finds
+    # its path on most seeds, and the planner falls back to the true box on the others.
+    # Modelled compute time makes each seed's outcome the same on every run.
+    roomy = 0
+    for seed in range(1, 11):
+        world = world_of(wall_with_gap(), START, GOAL, meter=ModelMeter(seed))
+        path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+        assert isinstance(path, Path) and _through_gap(path.points)
+        assert world.path_valid(path.points)
+        roomy += world.padded().path_valid(path.points)
+    assert roomy >= 7
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
