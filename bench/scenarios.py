@@ -81,9 +81,9 @@ def main() -> int:
     parser.add_argument("--thesis-seeds", type=int, default=None,
                         help="fly thesis mode on only the first N seeds (it is slow: it hovers "
                              "while it plans); time ratios use the seeds both modes flew")
-    parser.add_argument("--jobs", type=int, default=1,
-                        help="runs in parallel (each in its own process); 1 keeps latencies "
-                             "honest on a 2-core machine")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="runs in parallel (each in its own process); default 1, which "
+                             "keeps wall-clock latencies honest, or one per core with --quick")
     parser.add_argument("--out", type=Path, default=Path("out/scenarios"))
     parser.add_argument("--no-png", action="store_true")
     parser.add_argument("--compute", choices=("wall", "model"), default="wall",
@@ -108,6 +108,8 @@ def main() -> int:
             for seed in range(seeds) for w in worlds
             for mode in modes if mode != "thesis" or seed < thesis_seeds]
     started = time.perf_counter()
+    if args.jobs is None:
+        args.jobs = (os.cpu_count() or 1) if args.quick else 1
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = []
         for r in pool.map(_run, jobs):
