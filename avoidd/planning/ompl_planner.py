@@ -2,8 +2,9 @@
 
 Staged (the default): the straight line when it is valid; else RRTConnect for
 `feasible_budget_s`, simplified and smoothed; else the configured planner with what is left.
-All of it is tried first with obstacles grown by a voxel (CollisionWorld.padded), for half
-the feasible budget, so that depth noise on the next maps does not block the new path.
+The straight line and RRTConnect are tried first with obstacles grown by a voxel
+(CollisionWorld.padded), for half the feasible budget, so that depth noise on the next maps
+does not block the new path; without a path there, all of it runs on the true box.
 `refine` later runs the configured optimising planner (InformedRRT*, BIT*, AORRTC) and keeps
 its path only when it is clearly shorter. Thesis mode (`staged=False`) runs the configured
 planner alone for the whole budget and returns its raw path, for comparison with the thesis.
