@@ -442,13 +442,21 @@ class CollisionWorld:
     def path_valid(self, points: np.ndarray) -> bool:
         return bool(self.valid(self._samples(points)[0]).all())
 
-    def first_blocked_m(self, points: np.ndarray, max_m: float = math.inf) -> float | None:
+    def first_blocked_m(self, points: np.ndarray, max_m: float = math.inf,
+                        leave_m: float = 0.0) -> float | None:
         """Arc length of the first sample within `max_m` whose box touches an occupied voxel
-        (for re-checking the flown path on each map update), or None."""
+        (for re-checking the flown path on each map update), or None. A run of such samples
+        at the very start that ends within `leave_m` is not counted: the path there is the
+        way out for a vehicle already too close, and a new path would start there too."""
         samples, s = self._samples(points)
         ahead = s <= max_m
-        hit = np.flatnonzero(self.occupied(samples[ahead]))
-        return float(s[ahead][hit[0]]) if len(hit) else None
+        hit = self.occupied(samples[ahead])
+        if leave_m > 0 and len(hit) and hit[0]:
+            out = np.flatnonzero(~hit)
+            if len(out) and s[ahead][out[0]] <= leave_m:
+                hit[:out[0]] = False
+        first = np.flatnonzero(hit)
+        return float(s[ahead][first[0]]) if len(first) else None
 
     def seen_free_m(self, points: np.ndarray) -> float:
         """Arc length of the first invalid sample (near rule included), or the whole length
@@ -468,13 +476,25 @@ class CollisionWorld:
         x, y, z = candidates[ok[0]]
         return (float(x), float(y), float(z))
 
-    def reachable(self, a: NED | np.ndarray, b: NED | np.ndarray) -> bool:
-        """False only when no path of valid states can join a and b: a flood fill over
-        blocks of cells, each passable if any state in it may be valid. It over-approximates,
-        so True proves nothing; False lets a planner give up without spending its budget."""
-        res, f = self.resolution_m, _COARSE_CELLS
-        blocked = self._blocked
+    def surely_valid_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per cell of the grid (and the index of cells[0, 0, 0]): every state in the cell
+        is valid, except that the fence is not applied (for a grid search, whose path is
+        re-checked)."""
+        return self._passable(strict=True), self._blocked.lo
+
+    def _passable(self, strict: bool) -> np.ndarray:
+        """Cells where some state may be valid, or (`strict`) where every state is: the near
+        rule applies to a cell any part (strict) or all (not strict) of which is near."""
+        res, blocked = self.resolution_m, self._blocked
         passable = ~blocked.cells
+        if strict:  # the grid's first and last cells reach past the bounds
+            for axis in range(3):
+                k = blocked.lo[axis] + np.arange(passable.shape[axis])
+                inside = (k * res >= self.bounds.lo[axis] - 1e-9) & \
+                    ((k + 1) * res <= self.bounds.hi[axis] + 1e-9)
+                shape = [1, 1, 1]
+                shape[axis] = -1
+                passable &= inside.reshape(shape)
         if self._near is not None and self._near.cells.size:
             # The near grid may reach past the bounds: work on the overlap only.
             near, c = self._near, self.near_center
@@ -486,11 +506,24 @@ class CollisionWorld:
                                   lo[2] - off[2]:hi[2] - off[2]]
                 axes = [np.arange(blocked.lo[i] + lo[i], blocked.lo[i] + hi[i])
                         for i in range(3)]
-                far = [np.maximum(np.abs(k * res - c[i]), np.abs((k + 1) * res - c[i])) ** 2
-                       for i, k in enumerate(axes)]
-                inside = (far[0][:, None, None] + far[1][None, :, None]
-                          + far[2][None, None, :] <= self.near_radius_m ** 2)
+                if strict:  # the cell's nearest point to the centre
+                    d = [np.clip(c[i], k * res, (k + 1) * res) - c[i] for i, k in enumerate(axes)]
+                else:  # its farthest
+                    d = [np.maximum(np.abs(k * res - c[i]), np.abs((k + 1) * res - c[i]))
+                         for i, k in enumerate(axes)]
+                inside = (d[0][:, None, None] ** 2 + d[1][None, :, None] ** 2
+                          + d[2][None, None, :] ** 2 <= self.near_radius_m ** 2)
                 passable[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] &= seen | ~inside
+        self.meter.cells += passable.size
+        return passable
+
+    def reachable(self, a: NED | np.ndarray, b: NED | np.ndarray) -> bool:
+        """False only when no path of valid states can join a and b: a flood fill over
+        blocks of cells, each passable if any state in it may be valid. It over-approximates,
+        so True proves nothing; False lets a planner give up without spending its budget."""
+        f = _COARSE_CELLS
+        blocked = self._blocked
+        passable = self._passable(strict=False)
         shape = np.array(passable.shape)
         padded = np.zeros(tuple(-(-shape // f) * f), dtype=bool)
         padded[:shape[0], :shape[1], :shape[2]] = passable

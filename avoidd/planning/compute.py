@@ -22,6 +22,9 @@ STATE_S = 0.37e-6  # each state a call checks
 CELL_S = 1.4e-9  # each grid cell rasterised, dilated or flooded
 LEAF_S = 0.2e-6  # each map leaf parsed when a world is built
 POLL_S = 1e-6  # each time OMPL asks whether to stop (about once per iteration)
+# Each step a grid search tries: a gather and a compare, 1.8x a cell's price measured side by
+# side in one run.
+EDGE_S = 2.5e-9
 
 
 class WallMeter:
@@ -35,6 +38,7 @@ class WallMeter:
         self.cells = 0
         self.leaves = 0
         self.polls = 0
+        self.edges = 0
 
     def now(self) -> float:
         return time.perf_counter()
@@ -55,7 +59,7 @@ class ModelMeter(WallMeter):
 
     def now(self) -> float:
         return (self.calls * CALL_S + self.states * STATE_S + self.cells * CELL_S
-                + self.leaves * LEAF_S + self.polls * POLL_S)
+                + self.leaves * LEAF_S + self.polls * POLL_S + self.edges * EDGE_S)
 
     def seed(self) -> int:
         seed, self._next_seed = self._next_seed, self._next_seed + 1

@@ -1,10 +1,10 @@
 """OMPL's sampling planners behind the Planner interface, staged for a fast first path.
 
-Staged (the default): the straight line when it is valid; else RRTConnect for
-`feasible_budget_s`, simplified and smoothed; else the configured planner with what is left.
-The straight line and RRTConnect are tried first with obstacles grown by a voxel
-(CollisionWorld.padded), for half the feasible budget, so that depth noise on the next maps
-does not block the new path; without a path there, all of it runs on the true box.
+Staged (the default): the straight line when it is valid; else a grid search (grid_search),
+shortcut and smoothed; else RRTConnect for `feasible_budget_s`, simplified and smoothed; else
+the configured planner with what is left. These stages run first with obstacles grown by a
+voxel (CollisionWorld.padded), for half the feasible budget, so that depth noise on the next
+maps does not block the new path; without a path there, all of it runs on the true box.
 `refine` later runs the configured optimising planner (InformedRRT*, BIT*, AORRTC) and keeps
 its path only when it is clearly shorter. Thesis mode (`staged=False`) runs the configured
 planner alone for the whole budget and returns its raw path, for comparison with the thesis.
@@ -37,6 +37,7 @@ from avoidd.planning.base import (
 )
 from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.compute import WallMeter
+from avoidd.planning.grid_search import grid_path
 from avoidd.planning.settings import OMPL_PLANNERS, PlannerSettings
 from avoidd.planning.smoothing import smooth
 from avoidd.planning.state_box import intermediate_goal
@@ -217,9 +218,14 @@ class OmplPlanner:
                 fallback: bool = True) -> tuple[list[NED], str] | PlanningFailure:
         if world.motion_valid(s, g):
             return [s, g], "straight"
-        # RRTConnect's first path is random in shape, its side of an obstacle a coin toss:
-        # several tries within the feasible budget, polished, and the shortest kept, pick
-        # the better side far more often than one, at a few ms each.
+        # The grid search first: its path is near the shortest (a bounded wave, no luck
+        # involved) and it passes narrow bands. Where it finds nothing (a gap narrower than
+        # its blocks), RRTConnect: its first path is random in shape, its side of an
+        # obstacle a coin toss, so several tries within the feasible budget, polished, and
+        # the shortest kept, pick the better side far more often than one.
+        guided = self._grid(s, g, world)
+        if guided is not None:
+            return guided, "grid"
         clock = world.meter.now
         began = clock()
         stage_end = min(deadline, began + self.settings.feasible_budget_s)
@@ -255,6 +261,14 @@ class OmplPlanner:
         if run.timed_out and world.reachable(s, g):
             return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
         return PlanningFailure(NO_PATH_FOUND, f"{self.name} found no path")
+
+    def _grid(self, s: NED, g: NED, world: CollisionWorld) -> list[NED] | None:
+        """The grid search's path (see grid_search), polished, if it checks out."""
+        raw = grid_path(world, s, g)
+        if raw is None:
+            return None
+        points = self._polish(raw, world)
+        return points if world.path_valid(points) else None
 
     def _polish(self, points: list[NED], world: CollisionWorld) -> list[NED]:
         """Shortcut and corner-cut a planner's path; the raw one if that went wrong."""

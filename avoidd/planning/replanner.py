@@ -32,6 +32,9 @@ _NEAR_MARGIN_M = 0.5
 _NEAR_MIN_SPEED_M_S = 0.5
 _COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
 _COMMIT_CLEAR_M = 0.6
+# A path that starts too close to something and leaves it within this is its way out, not
+# blocked (else every map re-plans the same way out and brakes the vehicle where it is).
+_LEAVE_M = 0.3
 
 
 @dataclass(frozen=True)
@@ -223,7 +226,8 @@ class Replanner:
         if not fresh_map or self.world is None:
             return []
         remaining = cut(points, s_ref)
-        blocked = self.world.first_blocked_m(remaining, max_m=s.lookahead_m)
+        blocked = self.world.first_blocked_m(remaining, max_m=s.lookahead_m,
+                                             leave_m=_LEAVE_M)
         if blocked is not None:
             brake = FreeUpdate(leg.leg_id, leg.path_id, s_ref + max(0.0, blocked - 0.3),
                                self._map_t(), blocked=True)

@@ -27,8 +27,9 @@ def test_the_same_seed_plans_the_same_path_in_the_same_modelled_time(staged):
     first, again = (_plan(ModelMeter(seed=7), staged, 0.3) for _ in range(2))
     assert first.points == again.points
     assert first.compute_ms == again.compute_ms > 0
-    other = _plan(ModelMeter(seed=8), staged, 0.3)
-    assert other.points != first.points
+    if not staged:  # staged, the grid search finds this path, and it draws no random numbers
+        other = _plan(ModelMeter(seed=8), staged, 0.3)
+        assert other.points != first.points
 
 
 def test_an_optimising_planner_stops_when_its_modelled_budget_is_spent():

@@ -81,7 +81,7 @@ def test_a_wall_with_a_gap_is_passed_through_the_gap(wall):
     tree, world = wall
     path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
     assert isinstance(path, Path), path
-    assert path.source in ("rrt_connect", "informed_rrt_star")
+    assert path.source in ("grid", "rrt_connect", "informed_rrt_star")
     assert path.points[0] == START and path.goal == GOAL
     assert all(world.motion_valid(a, b) for a, b in zip(path.points, path.points[1:]))
     assert _through_gap(path.points)

@@ -39,7 +39,7 @@ class FakeWorld:
             s += np.linalg.norm(b - a)
         return out
 
-    def first_blocked_m(self, points, max_m=math.inf):
+    def first_blocked_m(self, points, max_m=math.inf, leave_m=0.0):
         if self.blocked_at is None:
             return None
         for s, p in self._samples(points):
