@@ -19,6 +19,10 @@ link:
   autopilot_system_id: 0
   # Component id of the autopilot, 1..255; 1 = MAV_COMP_ID_AUTOPILOT1.
   autopilot_component_id: 1
+  # System ids (1..255) of the ground stations on the link; 255 = Mission Planner's and
+  # MAVProxy's. Only the autopilot's messages change what avoidd knows; a message from a
+  # system that is neither the autopilot's nor listed here is dropped and counted.
+  gcs_system_ids: [255]
   # Seconds without an autopilot HEARTBEAT before the link counts as lost, 0.5..30.
   heartbeat_timeout_s: 2.0
   # Rate (Hz) of LOCAL_POSITION_NED requested with SET_MESSAGE_INTERVAL, 1..200.
@@ -29,6 +33,15 @@ link:
   command_timeout_s: 1.0
   # Times an unacknowledged command is resent before giving up, 0..10.
   command_retries: 3
+  # MAVLink 2 signing key file; "" = no signing. With a key every message sent is signed and
+  # a message received without a valid signature is dropped. The file holds 64 hex digits
+  # (the key), or one line of passphrase (hashed with SHA-256 into the key, as Mission
+  # Planner and MAVProxy do), or exactly 32 raw bytes; it must be private to its owner
+  # (chmod 600), or start-up stops. Use the same key in ArduPilot and the ground station.
+  signing_key_file: ""
+  # true or false: with a signing key, still accept unsigned messages (while changing a
+  # fleet over to signing); what avoidd sends is signed either way.
+  accept_unsigned: false
 
 mission:
   # true or false: selecting AUTO on the transmitter or GCS also starts the avoidd mission
@@ -224,6 +237,44 @@ planning:
   stray_m: 1.0
   # Seconds: after a failed plan the vehicle holds and retries after this, 0.1..60.
   retry_s: 1.0
+
+safety:
+  # The failsafe ladder. When an input gets older than its limit the vehicle brakes to a
+  # hold and the reason goes to the ground station as a STATUSTEXT; when the autopilot's
+  # HEARTBEAT is missing for link.heartbeat_timeout_s the daemon sends nothing to fly with,
+  # and after the link returns it flies on only if the vehicle is still in GUIDED.
+  # Seconds without a depth frame, 0.05..5; 0.3 brakes within 0.5 s of the camera dropping.
+  camera_timeout_s: 0.3
+  # Seconds of depth frames repeating bit for bit (a hung driver; a real camera's noise
+  # never repeats), 0..5; 0 turns the check off, for a simulated camera without noise.
+  camera_frozen_s: 0.3
+  # Seconds without a LOCAL_POSITION_NED, 0.05..5; keep it above 1/link.pose_rate_hz.
+  pose_timeout_s: 0.5
+  # Seconds without a new map for the planner, 0.1..10; keep it above 1/map.snapshot_rate_hz.
+  map_timeout_s: 1.0
+  # Seconds without an answer from the planner process before it is restarted, 0.2..30.
+  planner_timeout_s: 2.0
+  # How to hold: position (a zero-velocity target in GUIDED, which keeps the mission) or
+  # brake (ArduPilot's BRAKE mode).
+  hold_kind: "position"
+
+backstop:
+  # The autopilot as a backstop: OBSTACLE_DISTANCE (72 sectors of 5 degrees around the
+  # vehicle, from the same depth frames) for ArduPilot's proximity library, so its simple
+  # avoidance can still stop the vehicle. Set PRX1_TYPE 2 and AVOID_ENABLE on the autopilot
+  # (see the README); ArduPilot applies it in LOITER and to GUIDED velocity targets only.
+  # true or false: stream OBSTACLE_DISTANCE.
+  obstacle_distance: true
+  # Messages per second, 10..30 (at most one per depth frame); ArduPilot drops the data
+  # after 0.5 s without one.
+  rate_hz: 10.0
+  # Metres, 0.1..2: points this far above or below the vehicle (levelled) are obstacles;
+  # the ground and the ceiling beyond are not.
+  band_half_height_m: 0.5
+  # Metres, 1..10: horizontal range reported. Simple avoidance plans to brake at 1 m/s^2, so
+  # it stops from at most sqrt(2 * (max_range_m - AVOID_MARGIN - 0.5)) m/s: 3.7 m/s at 8 m
+  # with AVOID_MARGIN 0.7.
+  max_range_m: 8.0
 
 logging:
   # Least severe level logged to stderr (the journal under systemd):

@@ -62,6 +62,7 @@ class Daemon:
                                    self.planner)
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
+        self._map_t_s: float | None = None  # the newest map the worker made
 
     async def run(self) -> None:
         await self.link.open()
@@ -117,6 +118,12 @@ class Daemon:
     async def _tick_loop(self) -> None:
         while True:
             now = self.clock.now()
+            if self.perception is not None:
+                p = self.perception
+                self.companion.on_perception(p.frame_t_s, p.frozen_since_s, self._map_t_s)
+                sectors = p.poll_sectors()
+                if sectors is not None:
+                    self.companion.on_obstacle_sectors(sectors)
             self.link.send(self.companion.poll(now))
             if self.companion.link_up and not self._ready_sent:
                 self._ready_sent = True
@@ -132,6 +139,8 @@ class Daemon:
         while True:
             report = self.perception.poll()
             now = self.clock.now()
+            if report is not None:
+                self._map_t_s = report.t_s
             if report is not None and self.planner is not None:
                 self.planner.submit_map(report.map, now)
             if report is not None and now >= next_log:

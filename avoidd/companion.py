@@ -7,10 +7,12 @@ only pumps bytes and time through it; tests and the in-memory simulator drive it
 from __future__ import annotations
 
 import logging
+import math
 from typing import Protocol
 
 from avoidd.config import Config
 from avoidd.mavlink.codec import mavlink
+from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.session import (
     CommandDone,
     CompanionSession,
@@ -20,12 +22,27 @@ from avoidd.mavlink.session import (
     MissionLoaded,
     SessionSettings,
 )
+from avoidd.mavlink.signing import signing_from_config
 from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
+from avoidd.perception.backstop import ObstacleSectors
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning, PlanningPort
+from avoidd.safety.health import (
+    Action,
+    Health,
+    HealthInputs,
+    HealthMonitor,
+    assess,
+    camera_expected,
+    health_limits,
+    planner_expected,
+)
 
 log = logging.getLogger(__name__)
+
+WARNING = mavlink.MAV_SEVERITY_WARNING
+_RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a tight loop
 
 
 def session_settings(config: Config) -> SessionSettings:
@@ -43,6 +60,8 @@ def session_settings(config: Config) -> SessionSettings:
         mission_refresh_s=mission.refresh_interval_s,
         mission_item_timeout_s=mission.item_timeout_s,
         mission_item_retries=mission.item_retries,
+        gcs_system_ids=link.gcs_system_ids,
+        signing=signing_from_config(link),  # reads the key file, once, at start-up
     )
 
 
@@ -86,6 +105,16 @@ class Companion:
         self.last_tick_s: float | None = None
         self.poses = poses
         self._last_pose_ms: int | None = None
+        self.health_limits = health_limits(config)
+        self._camera_expected = camera_expected(config)
+        self._planner_expected = planner_expected(config)
+        self._monitor = HealthMonitor()
+        self.health: Health | None = None
+        self._frame_t_s: float | None = None
+        self._frozen_since_s: float | None = None
+        self._map_t_s: float | None = None
+        self._restart_after_s = -math.inf
+        self._reselect: bool | None = None  # None until the first HEARTBEAT (see _first_look)
 
     @property
     def link_up(self) -> bool:
@@ -120,9 +149,7 @@ class Companion:
         if now >= self._next_tick_s or self.planning.ready(now):
             self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
             self.last_tick_s = now
-            if self.session.link_up:
-                self.sequencer.tick(self.session.state, now)
-            self._update_health()
+            self._act(self._assess(now), now)
         out = self.session.poll(now)
         self._handle_events(now)
         return out
@@ -152,12 +179,83 @@ class Companion:
                     log.warning("command failed: %s", event.outcome.describe())
                 self.sequencer.on_command_done(event.outcome, now)
 
-    def _update_health(self) -> None:
-        if not self.session.link_up:
-            status = mavlink.MAV_STATE_BOOT if self.session.autopilot is None \
-                else mavlink.MAV_STATE_CRITICAL
-        elif self.sequencer.phase == Phase.ACTIVE:
-            status = mavlink.MAV_STATE_ACTIVE
-        else:
-            status = mavlink.MAV_STATE_STANDBY
-        self.session.system_status = status
+    # -- health: every input's age, judged in one place (avoidd.safety.health) -------------
+
+    def on_perception(self, frame_t_s: float | None, frozen_since_s: float | None,
+                      map_t_s: float | None) -> None:
+        """What perception last reported: its newest frame's arrival, since when frames
+        repeat unchanged (None: they do not), and its newest map."""
+        self._frame_t_s = frame_t_s
+        self._frozen_since_s = frozen_since_s
+        self._map_t_s = map_t_s
+
+    def on_obstacle_sectors(self, sectors: ObstacleSectors) -> None:
+        """The backstop: OBSTACLE_DISTANCE for the autopilot's own proximity avoidance."""
+        if self.session.link_up:
+            self.session.send(sectors.message())
+
+    def _assess(self, now: float) -> Health:
+        state = self.session.state
+
+        def age(t_s: float | None) -> float | None:
+            return None if t_s is None or math.isinf(t_s) else now - t_s
+
+        link = state.age("heartbeat", now)
+        pose = state.age("position", now)
+        inputs = HealthInputs(
+            link_age_s=None if math.isinf(link) else link,
+            mode_is_guided=state.mode == CopterMode.GUIDED,
+            pose_age_s=None if math.isinf(pose) else pose,
+            camera_age_s=age(self._frame_t_s),
+            camera_frozen_s=0.0 if self._frozen_since_s is None
+            else max(0.0, now - self._frozen_since_s),
+            map_age_s=age(self._map_t_s),
+            planner_age_s=age(getattr(self.planning, "last_heard_s", now)),
+            planner_alive=getattr(self.planning, "alive", True),
+            camera_expected=self._camera_expected,
+            planner_expected=self._planner_expected and hasattr(self.planning, "alive"),
+            flying_mission=self.sequencer.phase == Phase.ACTIVE,
+            awaiting_guided=self.health is not None and self.health.awaiting_guided,
+        )
+        return assess(inputs, self.health_limits)
+
+    def _act(self, health: Health, now: float) -> None:
+        """The one place health turns into behaviour: fly, hold, or send nothing."""
+        was = self.health
+        self.health = health
+        self.session.system_status = health.system_status
+        text = self._monitor.update(health)
+        if text is not None and self.session.link_up:
+            self.session.statustext(text, health.severity)
+        if health.restart_planner and now >= self._restart_after_s:
+            restart = getattr(self.planning, "restart", None)
+            if restart is not None:
+                log.warning("restarting the planner: %s", ", ".join(health.reasons))
+                self._restart_after_s = now + _RESTART_EVERY_S
+                restart()
+                self.sequencer.planning_lost()
+        if not self.session.link_up or self._first_look(now):
+            return
+        if health.action is Action.OK:
+            if was is not None and was.action is not Action.OK:
+                self.sequencer.planning_lost()  # what was planned before may be stale
+            self.sequencer.tick(self.session.state, now)
+        elif health.action is Action.HOLD:
+            self.sequencer.safe_hold(self.session.state, now, self.health_limits.hold_kind)
+
+    def _first_look(self, now: float) -> bool:
+        """True while a daemon (re)started under a vehicle already flying in GUIDED waits for
+        the pilot to select GUIDED again: it never takes over a flight it did not see begin
+        (after a crash and a systemd restart, the vehicle holds its last target meanwhile)."""
+        state = self.session.state
+        if state.heartbeat is None or state.landed_state is None:
+            return True  # not yet known whether it flies
+        if self._reselect is None:
+            self._reselect = (state.armed and not state.landed
+                              and state.mode == CopterMode.GUIDED)
+            if self._reselect:
+                self.session.statustext("started in flight: select GUIDED again to fly on",
+                                        WARNING)
+        elif self._reselect and state.mode != CopterMode.GUIDED:
+            self._reselect = False
+        return self._reselect

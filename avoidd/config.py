@@ -25,6 +25,7 @@ from avoidd.errors import AvoiddError
 from avoidd.mavlink.link_url import LinkUrl, parse_link_url
 
 __all__ = [
+    "BackstopConfig",
     "CameraConfig",
     "Config",
     "MapConfig",
@@ -35,6 +36,7 @@ __all__ = [
     "LoggingConfig",
     "MissionConfig",
     "PlanningConfig",
+    "SafetyConfig",
     "check_config_main",
     "config_from_mapping",
     "default_config",
@@ -130,6 +132,10 @@ class LinkConfig(_Section):
     autopilot_component_id: int = _setting(
         1, "component id of the autopilot (1 = MAV_COMP_ID_AUTOPILOT1)", min=1, max=255
     )
+    gcs_system_ids: tuple[int, ...] = _setting(
+        (255,), "system ids of ground stations on the link; any other system but the "
+        "autopilot's is dropped and counted", check=lambda v: _system_ids(v)
+    )
     heartbeat_timeout_s: float = _setting(
         2.0, "the link is lost after this long without an autopilot HEARTBEAT", min=0.5, max=30
     )
@@ -144,6 +150,12 @@ class LinkConfig(_Section):
     )
     command_retries: int = _setting(
         3, "resend an unacknowledged command this many times", min=0, max=10
+    )
+    signing_key_file: str = _setting(
+        "", "MAVLink 2 signing key file (owner-only); empty = no signing"
+    )
+    accept_unsigned: bool = _setting(
+        False, "with a signing key, still accept unsigned messages (while changing over)"
     )
 
     @property
@@ -202,6 +214,12 @@ class GuidanceConfig(_Section):
                                  "the vehicle", min=0.2, max=10)
     thesis_accept_m: float = _setting(0.15, "thesis mode: the next path waypoint is sent "
                                       "within this distance", min=0.05, max=2)
+
+
+def _system_ids(ids: tuple[int, ...]) -> None:
+    for item in ids:
+        if not 1 <= item <= 255:
+            raise ValueError(f"{item} is not a system id (1 to 255)")
 
 
 def _one_of(value: int, allowed: tuple[int, ...]) -> None:
@@ -341,6 +359,44 @@ class PlanningConfig(_Section):
 
 
 @dataclass(frozen=True)
+class SafetyConfig(_Section):
+    """The failsafe ladder: how old each input may get before the vehicle holds."""
+
+    SECTION: ClassVar[str] = "safety"
+
+    camera_timeout_s: float = _setting(0.3, "hold when no depth frame came for this long",
+                                       min=0.05, max=5)
+    camera_frozen_s: float = _setting(0.3, "hold when depth frames repeat unchanged for this "
+                                      "long; 0 = off (a noise-free simulated camera)", min=0,
+                                      max=5)
+    pose_timeout_s: float = _setting(0.5, "hold when no LOCAL_POSITION_NED came for this long",
+                                     min=0.05, max=5)
+    map_timeout_s: float = _setting(1.0, "hold when the planner got no new map for this long",
+                                    min=0.1, max=10)
+    planner_timeout_s: float = _setting(2.0, "hold and restart the planner when it has not "
+                                        "answered for this long", min=0.2, max=30)
+    hold_kind: str = _setting("position", "position (zero-velocity target in GUIDED) or brake "
+                              "(BRAKE mode)", choices=("position", "brake"))
+
+
+@dataclass(frozen=True)
+class BackstopConfig(_Section):
+    """OBSTACLE_DISTANCE from the depth frames, so ArduPilot's own proximity avoidance can
+    stop the vehicle if our planner fails."""
+
+    SECTION: ClassVar[str] = "backstop"
+
+    obstacle_distance: bool = _setting(True, "stream OBSTACLE_DISTANCE (72 sectors, body "
+                                       "frame) for ArduPilot's PRX1_TYPE 2")
+    rate_hz: float = _setting(10.0, "OBSTACLE_DISTANCE messages per second, one per frame at "
+                              "most", min=10, max=30)
+    band_half_height_m: float = _setting(0.5, "points this far above or below the vehicle "
+                                         "count; ground and ceiling do not", min=0.1, max=2)
+    max_range_m: float = _setting(8.0, "horizontal range reported; further is no obstacle",
+                                  min=1, max=10)
+
+
+@dataclass(frozen=True)
 class LoggingConfig(_Section):
     """Daemon log output (to stderr, which systemd sends to the journal)."""
 
@@ -362,6 +418,8 @@ class Config:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     map: MapConfig = field(default_factory=MapConfig)
     planning: PlanningConfig = field(default_factory=PlanningConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    backstop: BackstopConfig = field(default_factory=BackstopConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
 
 
@@ -391,7 +449,29 @@ def load_config(path: str | Path) -> Config:
         ) from err
     except yaml.YAMLError as err:
         raise ConfigError(f"invalid YAML: {err}", source=source) from err
-    return config_from_mapping(data, source)
+    except RecursionError as err:
+        raise ConfigError("invalid YAML: nested too deeply", source=source) from err
+    except Exception as err:
+        # PyYAML's safe constructors let plain exceptions through for values they cannot
+        # build (2001-02-30, `!!bool maybe`, a bare `!!timestamp`, an int past Python's
+        # 4300-digit limit): whatever it is, the text is what is wrong.
+        raise ConfigError(
+            f"invalid YAML: a value cannot be read ({type(err).__name__}: {err})",
+            source=source,
+        ) from err
+    config = config_from_mapping(data, source)
+    _check_signing_key(config, source)
+    return config
+
+
+def _check_signing_key(config: Config, source: str) -> None:
+    """A bad key file stops start-up (and check-config) here, naming the file and why."""
+    from avoidd.mavlink.signing import signing_from_config
+
+    try:
+        signing_from_config(config.link, unix_s=0.0)
+    except ConfigError as err:
+        raise err.with_source(source) from err
 
 
 def config_from_mapping(data: Mapping[str, Any], source: str = "<config>") -> Config:
@@ -418,8 +498,10 @@ def summary(config: Config) -> str:
     """One line of what matters most when checking a deployment."""
     endpoint = config.link.endpoint
     role = "listen" if endpoint.listens else "serial" if endpoint.is_serial else "connect"
+    signing = "off" if not config.link.signing_key_file else (
+        "on, unsigned accepted" if config.link.accept_unsigned else "on")
     return (
-        f"link {endpoint} ({role}), planner {config.planning.planner}, "
+        f"link {endpoint} ({role}), signing {signing}, planner {config.planning.planner}, "
         f"setpoints {_show(config.guidance.setpoint_rate_hz)} Hz, "
         f"cruise {_show(config.guidance.cruise_speed_m_s)} m/s "
         f"(max {_show(config.guidance.max_speed_m_s)}), "
@@ -431,6 +513,9 @@ def summary(config: Config) -> str:
 # --- validation machinery ---------------------------------------------------------------
 
 _SCALAR_TYPES = (bool, int, float, str)
+_INT_LIST = tuple[int, ...]  # a YAML list of integers, held as a tuple (the config is frozen)
+_FLOAT_MAX = int(sys.float_info.max)
+_FLOAT_MIN = -_FLOAT_MAX
 
 
 @functools.cache
@@ -439,7 +524,7 @@ def _field_types(cls: type) -> dict[str, type]:
     hints = typing.get_type_hints(cls)
     types = {f.name: hints[f.name] for f in fields(cls)}
     for name, tp in types.items():
-        if tp not in _SCALAR_TYPES:
+        if tp not in _SCALAR_TYPES and tp != _INT_LIST:
             raise TypeError(f"{cls.__name__}.{name}: unsupported setting type {tp!r}")
     return types
 
@@ -453,15 +538,22 @@ def _sections() -> Mapping[str, type[_Section]]:
 
 def _check_value(key: str, value: Any, tp: type, rule: _Rule) -> Any:
     """Check one value against its type and rule; return it, int->float coerced."""
-    if tp is bool:
+    if tp == _INT_LIST:
+        value = _int_list(key, value)
+    elif tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"expected true or false, got {_show(value)}", key=key)
     elif tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"expected an integer, got {_show(value)}", key=key)
+            # repr: `_show` writes 5.0 as 5, which reads as an integer here.
+            shown = repr(value) if isinstance(value, float) else _show(value)
+            raise ConfigError(f"expected an integer, got {shown}", key=key)
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"expected a number, got {_show(value)}", key=key)
+        if isinstance(value, int) and not _FLOAT_MIN <= value <= _FLOAT_MAX:
+            # float() and math.isfinite() raise OverflowError on such an int.
+            raise ConfigError(f"{_show(value)} is too large for a number", key=key)
         if not math.isfinite(value):
             raise ConfigError(f"expected a finite number, got {_show(value)}", key=key)
         value = float(value)
@@ -486,6 +578,15 @@ def _check_value(key: str, value: Any, tp: type, rule: _Rule) -> Any:
     return value
 
 
+def _int_list(key: str, value: Any) -> tuple[int, ...]:
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"expected a list of integers, got {_show(value)}", key=key)
+    for item in value:
+        if isinstance(item, bool) or not isinstance(item, int):
+            raise ConfigError(f"expected a list of integers, got {_show(item)} in it", key=key)
+    return tuple(value)
+
+
 def _build(data: Any) -> Config:
     sections = _sections()
     if data is None:
@@ -496,7 +597,8 @@ def _build(data: Any) -> Config:
         )
     for name in data:
         if name not in sections:
-            raise ConfigError(f"unknown section ({_suggest(name, sections, None)})", key=str(name))
+            raise ConfigError(f"unknown section ({_suggest(name, sections, None)})",
+                              key=_key_name(name))
     built: dict[str, _Section] = {}
     for name, cls in sections.items():
         body = data.get(name)
@@ -508,7 +610,8 @@ def _build(data: Any) -> Config:
         for key in body:
             if key not in allowed:
                 raise ConfigError(
-                    f"unknown key ({_suggest(key, allowed, name)})", key=f"{name}.{key}"
+                    f"unknown key ({_suggest(key, allowed, name)})",
+                    key=f"{name}.{_key_name(key)}",
                 )
         built[name] = cls(**body)
     return Config(**built)
@@ -519,7 +622,7 @@ def _suggest(word: object, allowed: Iterable[str], section: str | None) -> str:
     else the list of what is allowed."""
     allowed = list(allowed)
     prefix = f"{section}." if section else ""
-    text = str(word)
+    text = _key_name(word)
     close = difflib.get_close_matches(text, allowed, n=1)
     if close:
         return f"did you mean {prefix}{close[0]}?"
@@ -528,6 +631,11 @@ def _suggest(word: object, allowed: Iterable[str], section: str | None) -> str:
             return f"did you mean {other}.{text}?"
     kind = "keys" if section else "sections"
     return f"allowed {kind}: {', '.join(allowed)}"
+
+
+def _key_name(key: object) -> str:
+    """A mapping key as text; a huge integer key is described, as str() would raise."""
+    return _show(key) if isinstance(key, int) and not isinstance(key, bool) else str(key)
 
 
 def _show(value: Any) -> str:
@@ -540,6 +648,8 @@ def _show(value: Any) -> str:
         text = repr(value)
         return text[:-2] if text.endswith(".0") else text
     if isinstance(value, int):
+        if value.bit_length() > 256:  # str() refuses past 4300 digits, and nobody reads them
+            return f"an integer of {math.floor(math.log10(abs(value))) + 1} digits"
         return str(value)
     if isinstance(value, str):
         return repr(value)

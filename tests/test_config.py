@@ -265,7 +265,8 @@ def test_unknown_section_is_named_with_a_suggestion() -> None:
 def test_unknown_section_without_a_close_match_lists_the_sections() -> None:
     assert error_of({"telemetry": {}}) == (
         "config.yaml: telemetry: unknown section "
-        "(allowed sections: link, mission, guidance, camera, perception, map, planning, logging)"
+        "(allowed sections: link, mission, guidance, camera, perception, map, planning, "
+        "safety, backstop, logging)"
     )
 
 
@@ -304,7 +305,8 @@ def test_non_mapping_document_is_an_error(tmp_path: Path, text: str, got: str) -
         load_config(path)
     assert str(info.value) == (
         f"{path}: expected a mapping of sections "
-        f"(link, mission, guidance, camera, perception, map, planning, logging), got {got}"
+        f"(link, mission, guidance, camera, perception, map, planning, safety, backstop, "
+        f"logging), got {got}"
     )
 
 

@@ -148,3 +148,53 @@ def test_systemd_analyze_verify(tmp_path: Path) -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "avoidd.service" not in result.stderr, result.stderr
+
+
+EXPOSURE_MAX = 1.4  # systemd-analyze security's overall exposure reached with systemd 252
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("PrivateMounts", "yes"),
+        ("AmbientCapabilities", ""),
+        ("ProtectClock", "yes"),
+        ("ProtectHostname", "yes"),
+        ("ProtectProc", "invisible"),
+        ("RestrictSUIDSGID", "yes"),
+        ("RemoveIPC", "yes"),
+        ("SystemCallErrorNumber", "EPERM"),
+        ("UMask", "0077"),
+        ("IPAddressDeny", "any"),
+    ],
+)
+def test_hardening_setting(service: dict[str, list[str]], key: str, value: str) -> None:
+    assert only(service, key) == value
+
+
+def test_system_calls_are_filtered(service: dict[str, list[str]]) -> None:
+    assert service["SystemCallFilter"] == ["@system-service", "~@privileged @resources"]
+
+
+def test_ip_traffic_stays_local_or_private(service: dict[str, list[str]]) -> None:
+    allowed = " ".join(service["IPAddressAllow"]).split()
+    assert {"localhost", "link-local", "10.0.0.0/8", "192.168.0.0/16"} <= set(allowed)
+    assert not {"any", "0.0.0.0/0", "::/0"} & set(allowed)
+
+
+def _exposure(unit: Path) -> float | None:
+    """systemd-analyze's overall exposure of `unit`, None where --offline is not supported."""
+    result = subprocess.run(
+        ["systemd-analyze", "security", "--offline=true", str(unit)],
+        capture_output=True, text=True, timeout=60,
+    )
+    found = re.search(r"Overall exposure level for \S+: (\d+\.\d+)", result.stdout)
+    return float(found.group(1)) if found else None
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze absent")
+def test_exposure_does_not_grow() -> None:
+    exposure = _exposure(UNIT)
+    if exposure is None:
+        pytest.skip("this systemd-analyze cannot assess a unit file offline")
+    assert exposure <= EXPOSURE_MAX

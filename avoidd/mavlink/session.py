@@ -4,6 +4,12 @@ Bytes and `now` go in (`receive`), bytes come out (`poll`), and what happened co
 events. It owns everything protocol: our HEARTBEAT, finding the autopilot, stream rates,
 TIMESYNC, commands and their ACKs, mission download and change detection, STATUSTEXT and the
 setpoint encoding. It decides nothing about flying: that is the mission sequencer's job.
+
+Who is listened to: only the adopted autopilot's (system, component) changes state (position,
+attitude, mode, ACKs, mission items). Nothing here acts on a ground station's messages, so a
+configured GCS system id is heard and ignored; a message from any other system is dropped and
+counted in `dropped_foreign`. With signing, every frame sent is signed, and a frame received
+without a valid signature is dropped by the codec and counted in `dropped_unsigned`.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.commands import CommandOutcome, CommandTracker
 from avoidd.mavlink.mission_download import DownloadState, MissionDownload
 from avoidd.mavlink.setpoints import Setpoint, encode_setpoint
+from avoidd.mavlink.signing import TICKS_PER_S, SigningSettings
 from avoidd.mavlink.timesync import TimeSync
 from avoidd.mavlink.vehicle_state import VehicleState
 from avoidd.mission.items import MissionItem
@@ -40,6 +47,7 @@ _SLOW_STREAMS_HZ = {
     "GPS_GLOBAL_ORIGIN": 0.5,
     "MISSION_CURRENT": 1.0,
 }
+_DROP_LOG_PERIOD_S = 10.0  # dropped frames are logged at most this often
 _AUTOPILOT_TYPES_EXCLUDED = {
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,
     mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA,
@@ -92,6 +100,8 @@ class SessionSettings:
     mission_refresh_s: float = 5.0
     mission_item_timeout_s: float = 0.5
     mission_item_retries: int = 5
+    gcs_system_ids: tuple[int, ...] = (255,)
+    signing: SigningSettings | None = None
 
 
 def _plan_of(items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
@@ -104,6 +114,9 @@ class CompanionSession:
     def __init__(self, settings: SessionSettings, now: float) -> None:
         self.settings = settings
         self.codec = Codec(settings.system_id or 1, settings.component_id)
+        if settings.signing is not None:
+            sg = settings.signing
+            self.codec.enable_signing(sg.key, sg.link_id, sg.start_timestamp, sg.accept_unsigned)
         self.state = VehicleState()
         self.timesync = TimeSync()
         self.commands = CommandTracker(settings.command_timeout_s, settings.command_retries)
@@ -114,7 +127,10 @@ class CompanionSession:
         self.mission: tuple[MissionItem, ...] | None = None
         self.messages_in = 0
         self.setpoints_sent = 0
+        self.dropped_foreign = 0
         self._start_s = now
+        self._next_drop_log_s = now
+        self._drops_logged = (0, 0)
         self._out: list[bytes] = []
         self._next_heartbeat_s = now
         self._next_timesync_s = math.inf
@@ -124,13 +140,28 @@ class CompanionSession:
 
     # -- input ---------------------------------------------------------------------------------
 
+    @property
+    def dropped_unsigned(self) -> int:
+        """Frames dropped for a missing or wrong signature (signing on only)."""
+        return self.codec.rejected_frames
+
+    @property
+    def dropped_bad(self) -> int:
+        """Frames dropped as unparseable: garbage, bad CRC, unknown message id."""
+        return self.codec.bad_frames
+
     def receive(self, data: bytes, now: float) -> None:
+        self._advance_signing_clock(now)
         for msg in self.codec.decode(data):
             self.messages_in += 1
             self._handle(msg, now)
+        self._log_drops(now)
 
     def _handle(self, msg: MAVLinkMessage, now: float) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._is_foreign(src[0]):
+            self.dropped_foreign += 1
+            return
         kind = msg.get_type()
         if self.autopilot is None:
             if kind == "HEARTBEAT" and self._is_autopilot_heartbeat(msg, src):
@@ -162,6 +193,31 @@ class CompanionSession:
             if target in ((0, 0), (self.codec.system_id, self.codec.component_id)):
                 self._queue(self._download.on_message(msg, now))
                 self._check_download()
+
+    def _is_foreign(self, system_id: int) -> bool:
+        """Neither the autopilot's system (ours too), nor a ground station. Until an autopilot
+        is adopted, and when none is configured, any system might turn out to be it."""
+        if system_id in self.settings.gcs_system_ids:
+            return False
+        autopilot = self.autopilot[0] if self.autopilot else self.settings.autopilot_system_id
+        ours = self.settings.system_id or autopilot
+        return autopilot != 0 and system_id not in (autopilot, ours)
+
+    def _log_drops(self, now: float) -> None:
+        drops = (self.dropped_unsigned, self.dropped_foreign)
+        if drops == self._drops_logged or now < self._next_drop_log_s:
+            return
+        self._drops_logged = drops
+        self._next_drop_log_s = now + _DROP_LOG_PERIOD_S
+        log.warning("dropped so far: %d frames unsigned or wrongly signed, %d messages from "
+                    "foreign systems, %d unparseable frames", *drops, self.dropped_bad)
+
+    def _advance_signing_clock(self, now: float) -> None:
+        """The signing timestamp follows our monotonic `now` from its start value."""
+        signing = self.settings.signing
+        if signing is not None:
+            self.codec.advance_signing_clock(
+                signing.start_timestamp + int((now - self._start_s) * TICKS_PER_S))
 
     def _is_autopilot_heartbeat(self, msg: MAVLinkMessage, src: tuple[int, int]) -> bool:
         s = self.settings
@@ -203,6 +259,7 @@ class CompanionSession:
 
     def poll(self, now: float) -> bytes:
         """Run timers and return every byte to send now."""
+        self._advance_signing_clock(now)
         if now >= self._next_heartbeat_s:
             self._next_heartbeat_s = now + _HEARTBEAT_PERIOD_S
             self.send(self.codec.mav.heartbeat_encode(

@@ -22,6 +22,7 @@ MASK_POSITION = IGNORE_VELOCITY | IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  #
 MASK_POSITION_VELOCITY = IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3520
 MASK_POSITION_VELOCITY_YAW = IGNORE_ACCEL | IGNORE_YAW_RATE  # 2496
 MASK_POSITION_YAW = IGNORE_VELOCITY | IGNORE_ACCEL | IGNORE_YAW_RATE  # 2552
+MASK_VELOCITY = IGNORE_POSITION | IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3527
 
 
 @dataclass(frozen=True)
@@ -29,20 +30,28 @@ class Setpoint:
     """A target in local NED (metres, m/s); `yaw_rad` clockwise from north, None = keep.
 
     `velocity_ned` None sends a position alone, which ArduPilot flies to at its own
-    WPNAV speed (the thesis's method); zero velocity is a hold at the position."""
+    WPNAV speed (the thesis's method); zero velocity is a hold at the position.
+    `position_ned` None sends a velocity alone (yaw kept): zero is the failsafe hold, which
+    trusts no position (it may be the stale input) and which GUID_TIMEOUT ends by itself."""
 
-    position_ned: tuple[float, float, float]
+    position_ned: tuple[float, float, float] | None
     velocity_ned: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
     yaw_rad: float | None = None
 
+    def __post_init__(self) -> None:
+        if self.position_ned is None and (self.velocity_ned is None or self.yaw_rad is not None):
+            raise ValueError("a velocity setpoint needs a velocity and takes no yaw")
+
     @property
     def type_mask(self) -> int:
+        if self.position_ned is None:
+            return MASK_VELOCITY
         if self.velocity_ned is None:
             return MASK_POSITION if self.yaw_rad is None else MASK_POSITION_YAW
         return MASK_POSITION_VELOCITY if self.yaw_rad is None else MASK_POSITION_VELOCITY_YAW
 
     def is_finite(self) -> bool:
-        values = (*self.position_ned, *(self.velocity_ned or ()), self.yaw_rad or 0.0)
+        values = (*(self.position_ned or ()), *(self.velocity_ned or ()), self.yaw_rad or 0.0)
         return all(math.isfinite(v) for v in values)
 
 
@@ -50,7 +59,7 @@ def encode_setpoint(mav: mavlink.MAVLink, sp: Setpoint, time_boot_ms: int,
                     target_system: int, target_component: int) -> MAVLinkMessage:
     if not sp.is_finite():
         raise ValueError(f"refusing to send a non-finite setpoint: {sp}")
-    n, e, d = sp.position_ned
+    n, e, d = sp.position_ned or (0.0, 0.0, 0.0)
     vn, ve, vd = sp.velocity_ned or (0.0, 0.0, 0.0)
     return mav.set_position_target_local_ned_encode(
         time_boot_ms & 0xFFFFFFFF, target_system, target_component,

@@ -27,6 +27,7 @@ from avoidd.mission.steps import (
     ChangeSpeed,
     Frame,
     Land,
+    MissionError,
     ReturnToLaunch,
     Skip,
     Step,
@@ -45,6 +46,9 @@ _WAIT_NOTICE_S = 3.0
 _REPEAT_NOTICE_S = 10.0
 _FACE_MIN_M = 1.0  # nearer goals: no turn while holding (the heading would be noise)
 _TAKEOFF_RETRY_S = 2.0
+# Notices per batch (items skipped at load, instantaneous items run in one tick): a mission of
+# a thousand unflyable items must not flood a telemetry radio that also carries setpoints.
+_NOTICES = 3
 _OUR_COMMANDS = {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_SET_MODE}
 
 
@@ -130,6 +134,9 @@ class MissionSequencer:
         self._retry_plan_s = 0.0
         self._retry_takeoff_s = 0.0
         self._takeoff_refused: CommandOutcome | None = None
+        self._refused = False  # the mission cannot be flown; told once, until it changes
+        self._shown: int | None = None  # the step last made the autopilot's current item
+        self._pose_lost_told = False
 
     # -- inputs --------------------------------------------------------------------------------
 
@@ -141,8 +148,10 @@ class MissionSequencer:
         self.items = items
         self.steps = []
         self._frame = None
+        self._refused = False
+        self._shown = None
         if had_mission and self.phase in (Phase.ACTIVE, Phase.PAUSED):
-            self.port.statustext(f"mission changed: {len(items) - 1} items, "
+            self.port.statustext(f"mission changed: {max(len(items) - 1, 0)} items, "
                                  f"continuing at item {resume_seq}")
             self._drop_leg()  # re-plan the current item toward its new position
         elif self.phase == Phase.FINISHED:
@@ -161,11 +170,30 @@ class MissionSequencer:
 
     def stop(self, state: VehicleState, now: float) -> None:
         """Daemon shutdown: leave the vehicle holding where it is (position targets persist)."""
-        if self.phase == Phase.ACTIVE and state.mode == CopterMode.GUIDED and state.position:
-            here = state.position.value.ned
+        if self.phase == Phase.ACTIVE and state.mode == CopterMode.GUIDED and _has_pose(state):
+            here = state.position.value.ned  # type: ignore[union-attr]
             self.port.send_setpoint(Setpoint(here), now)
             self.port.statustext("stopping: holding position", WARNING)
         self.phase = Phase.IDLE
+
+    def planning_lost(self) -> None:
+        """The planner restarted, or a failsafe hold ended: the current leg is planned anew
+        from where the vehicle is, on fresh maps (its old path may rest on stale ones)."""
+        self._drop_leg()
+
+    def safe_hold(self, state: VehicleState, now: float, kind: str) -> None:
+        """A failsafe (avoidd.safety.health): brake and hold, trusting neither the pose nor
+        the map. "position": zero-velocity targets in GUIDED, which the autopilot brakes to
+        and holds (and which GUID_TIMEOUT ends if we die); "brake": BRAKE mode, once, after
+        which the pilot selects GUIDED to fly on (the mission pauses as for any mode)."""
+        if self.phase != Phase.ACTIVE or state.mode != CopterMode.GUIDED or not state.armed:
+            return
+        self._drop_leg()
+        self._hold_at = None
+        if kind == "brake":
+            self.port.set_mode(CopterMode.BRAKE, now)
+            return
+        self._send(Setpoint(None, (0.0, 0.0, 0.0)), now)
 
     # -- the loop ------------------------------------------------------------------------------
 
@@ -191,6 +219,14 @@ class MissionSequencer:
             self._start()
             self._show_progress(now)
         if self.phase == Phase.ACTIVE and state.position is not None:
+            if not _has_pose(state):
+                # An EKF in trouble: no setpoint can be built from NaN (and none would be
+                # sent); the autopilot keeps its last target meanwhile.
+                if not self._pose_lost_told:
+                    self._pose_lost_told = True
+                    self.port.statustext("vehicle position not finite: waiting", WARNING)
+                return
+            self._pose_lost_told = False
             self._run(state, now, dt)
 
     def _may_start(self, mode: int | None, now: float) -> bool:
@@ -206,6 +242,7 @@ class MissionSequencer:
         self.phase = Phase.ACTIVE
         self._drop_leg()
         self._takeoff_sent = False
+        self._shown = None  # the pilot may have moved the current item meanwhile
         self.port.statustext(f"mission {word} at item {self._current_seq()}")
 
     def _on_disarmed(self) -> None:
@@ -214,21 +251,30 @@ class MissionSequencer:
                 self.port.statustext("mission finished")
             self.phase = Phase.IDLE
         self.index = 0
+        self._shown = None
         self._drop_leg()
         self._takeoff_sent = False
         self.speed_m_s = self.settings.cruise_speed_m_s
 
     def _ensure_steps(self, state: VehicleState) -> None:
-        if self.steps or not self.items or state.origin is None or state.home is None:
+        if (self.steps or not self.items or self._refused or state.origin is None
+                or state.home is None):
             return
         self._frame = Frame(state.origin.value, state.home.value.geo)
-        self.steps = to_steps(self.items, self._frame)
-        skipped = sum(isinstance(s, Skip) for s in self.steps)
-        note = f", {skipped} will be skipped" if skipped else ""
+        try:
+            self.steps = to_steps(self.items, self._frame)
+        except MissionError as err:
+            self._refused = True
+            self.port.statustext(f"mission refused: {err}", WARNING)
+            return
+        skipped = [s for s in self.steps if isinstance(s, Skip)]
+        note = f", {len(skipped)} will be skipped" if skipped else ""
         self.port.statustext(f"mission loaded: {len(self.steps)} items{note}")
-        for step in self.steps:
-            if isinstance(step, Skip):
-                self.port.statustext(f"skipping item {step.seq}: {step.reason}", WARNING)
+        for step in skipped[:_NOTICES]:
+            self.port.statustext(f"skipping item {step.seq}: {step.reason}", WARNING)
+        if len(skipped) > _NOTICES:
+            self.port.statustext(f"skipping {len(skipped) - _NOTICES} more items, up to item "
+                                 f"{skipped[-1].seq}", WARNING)
 
     def _current_seq(self) -> int:
         if self.index < len(self.steps):
@@ -242,56 +288,90 @@ class MissionSequencer:
             self.planning.cancel()
         self._leg = None
 
-    def _advance(self, now: float) -> None:
+    def _advance(self) -> None:
         self.index += 1
         self._drop_leg()
         self._takeoff_sent = False
-        self._show_progress(now)
 
     def _show_progress(self, now: float) -> None:
         """Make the autopilot's current item ours, so the GCS shows where the mission is
-        (and AUTO, if the pilot selects it, would carry on from there)."""
-        if self.index < len(self.steps):
+        (and AUTO, if the pilot selects it, would carry on from there). Once per step: the
+        steps that end at once, however many, are passed over without a command each."""
+        if self.index < len(self.steps) and self.index != self._shown:
+            self._shown = self.index
             self.port.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
                               (self.steps[self.index].seq,), now)
 
     def _run(self, state: VehicleState, now: float, dt: float) -> None:
-        # Instantaneous steps run back to back in one tick; a flying step returns.
-        while self.phase == Phase.ACTIVE:
-            if self.index >= len(self.steps):
-                self.phase = Phase.FINISHED
-                self.port.statustext("mission finished, holding position")
-                return
-            step = self.steps[self.index]
-            if isinstance(step, Skip):
+        # Steps that end at once (a skip, a speed change, a take-off already at its height)
+        # run back to back in one tick, however many there are, with a few notices for them
+        # all; the progress shown is the step the tick stops at.
+        instant: list[Skip | ChangeSpeed] = []
+        while self.phase == Phase.ACTIVE and self._run_step(state, now, dt, instant):
+            pass
+
+    def _run_step(self, state: VehicleState, now: float, dt: float,
+                  instant: list[Skip | ChangeSpeed]) -> bool:
+        """Run the current step; True when it ended and the next one may run now."""
+        step = self.steps[self.index] if self.index < len(self.steps) else None
+        if isinstance(step, (Skip, ChangeSpeed)):
+            self._instant(step, tell=len(instant) < _NOTICES)
+            instant.append(step)
+            self._advance()
+            return True
+        if instant:
+            self._instant_done(instant)
+            instant.clear()
+        if step is None:
+            self.phase = Phase.FINISHED
+            self.port.statustext("mission finished, holding position")
+            return False
+        if isinstance(step, Takeoff):
+            if not self._takeoff(step, state, now, dt):
+                self._show_progress(now)
+                return False
+        elif isinstance(step, Waypoint):
+            goal = self._waypoint_goal(step, state)
+            if not self._fly_to(goal, state, now, dt, step.hold_s):
+                self._show_progress(now)
+                return False
+            self.port.statustext(f"item {step.seq} reached")
+        elif isinstance(step, Land):
+            self._show_progress(now)
+            if step.position is not None:
+                here = state.position.value.ned  # type: ignore[union-attr]
+                goal = (step.position[0], step.position[1], here[2])
+                if self._leg is not None:
+                    goal = self._leg.goal
+                if not self._fly_to(goal, state, now, dt, 0.0):
+                    return False
+            self._hand_over(CopterMode.LAND, step.seq, "landing", now)
+            return False
+        elif isinstance(step, ReturnToLaunch):
+            self._show_progress(now)
+            self._hand_over(CopterMode.RTL, step.seq, "returning to launch", now)
+            return False
+        self._advance()
+        return True
+
+    def _instant(self, step: Skip | ChangeSpeed, tell: bool) -> None:
+        if isinstance(step, Skip):
+            if tell:
                 self.port.statustext(f"item {step.seq} skipped: {step.reason}", WARNING)
-                self._advance(now)
-            elif isinstance(step, ChangeSpeed):
-                if step.speed_m_s is not None:
-                    self.speed_m_s = min(step.speed_m_s, self.settings.max_speed_m_s)
-                    self.port.statustext(f"speed {self.speed_m_s:.1f} m/s")
-                self._advance(now)
-            elif isinstance(step, Takeoff):
-                if not self._takeoff(step, state, now, dt):
-                    return
-                self._advance(now)
-            elif isinstance(step, Waypoint):
-                goal = self._waypoint_goal(step, state)
-                if not self._fly_to(goal, state, now, dt, step.hold_s):
-                    return
-                self.port.statustext(f"item {step.seq} reached")
-                self._advance(now)
-            elif isinstance(step, Land):
-                if step.position is not None:
-                    here = state.position.value.ned  # type: ignore[union-attr]
-                    goal = (step.position[0], step.position[1], here[2])
-                    if self._leg is not None:
-                        goal = self._leg.goal
-                    if not self._fly_to(goal, state, now, dt, 0.0):
-                        return
-                self._hand_over(CopterMode.LAND, step.seq, "landing", now)
-            elif isinstance(step, ReturnToLaunch):
-                self._hand_over(CopterMode.RTL, step.seq, "returning to launch", now)
+        elif step.speed_m_s is not None:
+            self.speed_m_s = min(step.speed_m_s, self.settings.max_speed_m_s)
+            if tell:
+                self.port.statustext(f"speed {self.speed_m_s:.1f} m/s")
+
+    def _instant_done(self, run: list[Skip | ChangeSpeed]) -> None:
+        """After a run of steps that ended at once: those not told, summed up in one line."""
+        untold = run[_NOTICES:]
+        if untold:
+            skipped = sum(isinstance(s, Skip) for s in untold)
+            what = f"{skipped} skipped" if skipped == len(untold) else \
+                f"done ({skipped} skipped), speed {self.speed_m_s:.1f} m/s"
+            self.port.statustext(f"{len(untold)} more items up to item {untold[-1].seq} {what}",
+                                 WARNING if skipped else INFO)
 
     def _hand_over(self, mode: CopterMode, seq: int, what: str, now: float) -> None:
         self.port.set_mode(mode, now)
@@ -383,7 +463,10 @@ class MissionSequencer:
                 self._latency_from = update.map_t_s
             self.log.paths.append((now, update.path.points, update.reason))
             start_near = self.last_setpoint.position_ned if self.last_setpoint else None
+            if start_near is None and _has_pose(state):  # after a failsafe hold
+                start_near = state.position.value.ned  # type: ignore[union-attr]
             yaw = state.attitude.value.yaw_rad if state.attitude else None
+            yaw = yaw if yaw is not None and math.isfinite(yaw) else None
             velocity = state.position.value.velocity  # type: ignore[union-attr]
             limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2,
                                     self.settings.max_lead_m, self.settings.yaw_rate_deg_s)
@@ -444,3 +527,11 @@ class MissionSequencer:
                 self._latency_from = None
         self.last_setpoint = sp
         self.port.send_setpoint(sp, now)
+
+
+def _has_pose(state: VehicleState) -> bool:
+    """A finite position and velocity to fly from (LOCAL_POSITION_NED can carry NaN)."""
+    if state.position is None:
+        return False
+    pos = state.position.value
+    return all(math.isfinite(v) for v in (*pos.ned, *pos.velocity))

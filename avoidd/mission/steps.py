@@ -22,6 +22,14 @@ _ABSOLUTE = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
 _TERRAIN = {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 _LOCAL = {mavlink.MAV_FRAME_LOCAL_NED}
 
+# Highest altitude above home an item may ask for: the most planning.max_altitude_m allows.
+# Beyond it is a typo or a corrupt item (float32 goes to 3.4e38), not somewhere to fly.
+MAX_ALTITUDE_M = 1000.0
+
+
+class MissionError(ValueError):
+    """A mission that cannot be flown as a whole (its items are misnumbered)."""
+
 
 @dataclass(frozen=True)
 class Takeoff:
@@ -74,9 +82,11 @@ class Frame:
 
 def _position(item: MissionItem, frame: Frame) -> tuple[NED | None, str | None]:
     """NED of an item's location, or (None, reason). (0, 0) lat/lon means 'here'."""
-    values = (item.x, item.y, item.z)
-    if not all(math.isfinite(v) for v in values):
-        return None, "non-finite coordinates"
+    if not (math.isfinite(item.x) and math.isfinite(item.y)):
+        names = "x/y" if item.frame in _LOCAL else "latitude/longitude"
+        return None, f"non-finite {names} ({item.x}, {item.y})"
+    if not math.isfinite(item.z):
+        return None, f"non-finite altitude ({item.z})"
     if item.frame in _LOCAL:
         return (float(item.x), float(item.y), float(item.z)), None
     if item.frame in _TERRAIN:
@@ -95,16 +105,22 @@ def _position(item: MissionItem, frame: Frame) -> tuple[NED | None, str | None]:
 def to_step(item: MissionItem, frame: Frame) -> Step:
     cmd = item.command
     if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-        if not math.isfinite(item.z) or item.z <= 0:
-            return Skip(item.seq, f"takeoff altitude {item.z} m is not above home")
         alt = item.z if item.frame not in _ABSOLUTE else item.z - frame.home.alt_m
+        if not math.isfinite(alt) or alt <= 0:
+            return Skip(item.seq, f"takeoff altitude {alt:g} m is not above home")
+        if alt > MAX_ALTITUDE_M:
+            return Skip(item.seq, f"takeoff altitude {alt:g} m is over {MAX_ALTITUDE_M:g} m")
         return Takeoff(item.seq, alt)
     if cmd == mavlink.MAV_CMD_NAV_WAYPOINT:
         pos, why = _position(item, frame)
         if pos is None:
             return Skip(item.seq, why or "bad position")
-        if pos[2] > frame.origin.alt_m - frame.home.alt_m - 0.5:
+        above_home = frame.origin.alt_m - frame.home.alt_m - pos[2]
+        if above_home < 0.5:
             return Skip(item.seq, f"altitude {-pos[2]:.1f} m (NED) is below 0.5 m above home")
+        if above_home > MAX_ALTITUDE_M:
+            return Skip(item.seq, f"altitude {above_home:g} m above home is over "
+                                  f"{MAX_ALTITUDE_M:g} m")
         hold = max(0.0, item.param1) if math.isfinite(item.param1) else 0.0
         keep = math.isnan(pos[0])
         return Waypoint(item.seq, pos, hold, keep_horizontal=keep)
@@ -126,5 +142,13 @@ def to_step(item: MissionItem, frame: Frame) -> Step:
 
 
 def to_steps(items: tuple[MissionItem, ...] | list[MissionItem], frame: Frame) -> list[Step]:
-    """Steps for every item after item 0 (ArduPilot's home)."""
+    """Steps for every item after item 0 (ArduPilot's home).
+
+    Raises MissionError unless the items are numbered 0, 1, 2...: with a seq missing or
+    written twice, which item comes next (and which one the pilot is told about) is a guess.
+    """
+    for index, item in enumerate(items):
+        if item.seq != index:
+            raise MissionError(f"item {index} of {len(items)} has seq {item.seq} "
+                               "(items are numbered 0, 1, 2...)")
     return [to_step(item, frame) for item in items[1:]]

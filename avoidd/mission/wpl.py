@@ -69,6 +69,7 @@ def format_wpl(items: Sequence[MissionItem]) -> str:
         floats = (item.param1, item.param2, item.param3, item.param4, item.z)
         if not all(math.isfinite(v) for v in floats):
             raise ValueError(f"item {index} has a non-finite parameter: {item}")
+        _check_writable(index, item)
         if item.frame in GLOBAL_FRAMES:
             lat, lon = _degE7_text(item.x), _degE7_text(item.y)
         else:
@@ -84,6 +85,25 @@ def format_wpl(items: Sequence[MissionItem]) -> str:
 
 def write_wpl(path: str | PathLike[str], items: Sequence[MissionItem]) -> None:
     Path(path).write_text(format_wpl(items), encoding="utf-8")
+
+
+def _check_writable(index: int, item: MissionItem) -> None:
+    """Refuse what `parse_wpl` would refuse, so that every file written can be read back."""
+    for name, (low, high) in _INT_RANGES.items():
+        if not low <= getattr(item, name) <= high:
+            raise ValueError(f"item {index}: {name} {getattr(item, name)} is outside "
+                             f"{low}..{high}")
+    if item.frame in GLOBAL_FRAMES:
+        limits = (("latitude", item.x, -90 * 10**7, 90 * 10**7),
+                  ("longitude", item.y, -180 * 10**7, 180 * 10**7))
+    else:
+        limits = (("x", item.x, _INT32_MIN, _INT32_MAX), ("y", item.y, _INT32_MIN, _INT32_MAX))
+    for name, value, low, high in limits:
+        if not isinstance(value, int):
+            raise ValueError(f"item {index}: {name} {value} is not a whole number")
+        if not low <= value <= high:
+            raise ValueError(f"item {index}: {name} {value} is outside {low}..{high}"
+                             f"{' (degE7)' if item.frame in GLOBAL_FRAMES else ''}")
 
 
 def _degE7_text(value: int) -> str:

@@ -25,6 +25,8 @@ class PerceptionStats:
     frames: int = 0
     inserted: int = 0
     dropped_no_pose: int = 0
+    dropped_invalid: int = 0  # frames `DepthFrame.checked` would have refused
+    last_invalid: str = ""  # what was wrong with the last of them
     empty: int = 0
     last_filter_ms: float = 0.0
     last_insert_ms: float = 0.0
@@ -34,7 +36,7 @@ class PerceptionStats:
 
 @dataclass(frozen=True)
 class FrameOutcome:
-    status: str  # inserted | no_pose | empty
+    status: str  # inserted | no_pose | empty | invalid
     points: int = 0
     filter_ms: float = 0.0
     insert_ms: float = 0.0
@@ -61,8 +63,15 @@ class PerceptionPipeline:
                                                    sample.pitch_rad, sample.yaw_rad))
 
     def process(self, frame: DepthFrame) -> FrameOutcome:
-        """Place `frame` with the pose interpolated at its timestamp and insert it."""
+        """Place `frame` with the pose interpolated at its timestamp and insert it. A frame
+        the filters cannot take (one built without `DepthFrame.checked`) is counted and
+        dropped: raising here would end the perception process."""
         self.stats.frames += 1
+        problem = frame.problem()
+        if problem is not None:
+            self.stats.dropped_invalid += 1
+            self.stats.last_invalid = problem
+            return FrameOutcome("invalid")
         body_to_world = self.poses.at(frame.t_s, self.pose_tolerance_s)
         if body_to_world is None:
             self.stats.dropped_no_pose += 1

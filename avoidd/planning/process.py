@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -31,7 +32,9 @@ _WAIT_S = 0.01
 
 
 def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Queue, stop,
-                 clock: Clock, log_level: str = "INFO") -> None:
+                 clock: Clock, log_level: str = "INFO", alive=None) -> None:
+    """The process's loop; `alive` (a shared double) gets the clock's time every turn, so a
+    planner stuck in a solve or gone shows as silent to the daemon's health check."""
     logging.basicConfig(level=log_level, format="%(asctime)s %(levelname)s planner: "
                                                 "%(message)s")
     from avoidd.planning.from_config import make_replanner
@@ -46,6 +49,8 @@ def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Que
             if os.getppid() != parent:
                 log.warning("the daemon is gone: the planner stops")
                 break
+            if alive is not None:
+                alive.value = clock.now()
             _drain(maps, inbox, replanner)
             for update in replanner.step(clock.now()):
                 with contextlib.suppress(queue.Full):
@@ -80,14 +85,20 @@ class PlannerProcess:
     """The daemon's PlanningPort: sends to the planner process, never blocks."""
 
     def __init__(self, config: Config, clock: Clock, log_level: str = "INFO") -> None:
-        ctx = mp.get_context("spawn")
-        self._maps: mp.Queue = ctx.Queue(maxsize=8)
-        self._inbox: mp.Queue = ctx.Queue(maxsize=64)
-        self._outbox: mp.Queue = ctx.Queue(maxsize=64)
-        self._stop = ctx.Event()
-        self._proc = ctx.Process(target=planner_main, name="avoidd-planner", daemon=True,
+        self._ctx = mp.get_context("spawn")
+        self._args = (config, clock, log_level)
+        self._heard = self._ctx.Value("d", -math.inf, lock=False)
+        self._maps: mp.Queue = self._ctx.Queue(maxsize=8)
+        self._inbox: mp.Queue = self._ctx.Queue(maxsize=64)
+        self._outbox: mp.Queue = self._ctx.Queue(maxsize=64)
+        self._stop = self._ctx.Event()
+        self._proc = self._process()
+
+    def _process(self) -> mp.Process:
+        config, clock, log_level = self._args
+        return self._ctx.Process(target=planner_main, name="avoidd-planner", daemon=True,
                                  args=(config, self._maps, self._inbox, self._outbox,
-                                       self._stop, clock, log_level))
+                                       self._stop, clock, log_level, self._heard))
 
     def start(self) -> None:
         self._proc.start()
@@ -95,6 +106,23 @@ class PlannerProcess:
     @property
     def alive(self) -> bool:
         return self._proc.is_alive()
+
+    @property
+    def last_heard_s(self) -> float | None:
+        """When the planner's loop last went round (None: not yet)."""
+        heard = self._heard.value
+        return None if math.isinf(heard) else heard
+
+    def restart(self) -> None:
+        """A new planner process in place of a crashed or stuck one (health asks for it).
+        What the old one owed is dropped: the sequencer plans its leg anew."""
+        stop_child(self._proc, self._stop, 1.0)
+        for q in (self._maps, self._inbox, self._outbox):
+            drain(q)
+        self._stop.clear()
+        self._heard.value = -math.inf
+        self._proc = self._process()
+        self._proc.start()
 
     def _send(self, *message: object) -> None:
         try:

@@ -327,7 +327,11 @@ def _no_return_ends(frame: DepthFrame, settings: FilterSettings, camera_to_world
     empty = (frame.depth == 0).astype(np.uint8)
     k = settings.decimation
     if k > 1:
-        empty = cv2.erode(empty, np.ones((k, k), np.uint8))[::k, ::k]
+        # As in _decimate_nearest: whole blocks only (a remainder is cropped, as the
+        # decimated intrinsics have it), each pixel the minimum of the block to its lower right.
+        h, w = (empty.shape[0] // k) * k, (empty.shape[1] // k) * k
+        empty = cv2.erode(empty[:h, :w], np.ones((k, k), np.uint8), anchor=(0, 0),
+                          borderType=cv2.BORDER_REPLICATE)[::k, ::k]
     patch = settings.no_return_patch_px
     empty = cv2.erode(empty, np.ones((patch, patch), np.uint8))
     if not empty.any():

@@ -17,7 +17,11 @@ import numpy as np
 
 from avoidd.errors import AvoiddError
 
-__all__ = ["DepthFrame", "FrameError", "Intrinsics"]
+__all__ = ["MIN_SIDE_PX", "DepthFrame", "FrameError", "Intrinsics"]
+
+# The smallest image side the filters handle: decimation by 4 still leaves 4 pixels, and
+# OpenCV never takes the image for a scalar (it does with a 1x1 or 4x1 array).
+MIN_SIDE_PX = 16
 
 
 class FrameError(AvoiddError):
@@ -49,8 +53,10 @@ class Intrinsics:
         """Raise FrameError naming the first unusable field; returns self for chaining."""
         for name in ("width", "height"):
             value = getattr(self, name)
-            if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value <= 0:
-                raise FrameError(f"intrinsics.{name} must be a positive integer, got {value!r}")
+            if (not isinstance(value, numbers.Integral) or isinstance(value, bool)
+                    or value < MIN_SIDE_PX):
+                raise FrameError(f"intrinsics.{name} must be an integer >= {MIN_SIDE_PX}, "
+                                 f"got {value!r}")
         for name in ("fx", "fy", "depth_scale_m"):
             if not _finite_positive(getattr(self, name)):
                 raise FrameError(f"intrinsics.{name} must be finite and > 0, "
@@ -107,21 +113,35 @@ class DepthFrame:
     def checked(cls, depth: np.ndarray, intrinsics: Intrinsics, t_s: float,
                 seq: int) -> DepthFrame:
         """Build a frame, raising FrameError for anything the filters could not trust."""
-        intrinsics.validate()
+        problem = cls(depth, intrinsics, t_s, seq).problem()
+        if problem is not None:
+            raise FrameError(problem)
+        return cls(depth, intrinsics, float(t_s), int(seq))
+
+    def problem(self) -> str | None:
+        """What makes this frame unusable, or None. Cheap (no pixel is read), so a consumer
+        handed a frame built without `checked` can drop it instead of crashing in OpenCV."""
+        depth, intrinsics, t_s, seq = self.depth, self.intrinsics, self.t_s, self.seq
+        if not isinstance(intrinsics, Intrinsics):
+            return f"intrinsics must be Intrinsics, got {type(intrinsics).__name__}"
+        try:
+            intrinsics.validate()
+        except FrameError as err:
+            return str(err)
         if not isinstance(depth, np.ndarray):
-            raise FrameError(f"depth must be a numpy array, got {type(depth).__name__}")
+            return f"depth must be a numpy array, got {type(depth).__name__}"
         if depth.ndim != 2:
-            raise FrameError(f"depth must be 2-D (H, W), got shape {depth.shape}")
+            return f"depth must be 2-D (H, W), got shape {depth.shape}"
         if depth.dtype != np.uint16:
-            raise FrameError(f"depth must be uint16, got {depth.dtype}")
+            return f"depth must be uint16, got {depth.dtype}"
         expected = (intrinsics.height, intrinsics.width)
         if depth.shape != expected:
-            raise FrameError(f"depth is {depth.shape[0]}x{depth.shape[1]} (HxW) but the "
-                             f"intrinsics say {expected[0]}x{expected[1]}")
+            return (f"depth is {depth.shape[0]}x{depth.shape[1]} (HxW) but the intrinsics say "
+                    f"{expected[0]}x{expected[1]}")
         if not depth.flags.c_contiguous:
-            raise FrameError("depth must be C-contiguous")
+            return "depth must be C-contiguous"
         if not _finite(t_s):
-            raise FrameError(f"t_s must be a finite number of seconds, got {t_s!r}")
+            return f"t_s must be a finite number of seconds, got {t_s!r}"
         if not isinstance(seq, numbers.Integral) or isinstance(seq, bool) or seq < 0:
-            raise FrameError(f"seq must be a non-negative integer, got {seq!r}")
-        return cls(depth, intrinsics, float(t_s), int(seq))
+            return f"seq must be a non-negative integer, got {seq!r}"
+        return None

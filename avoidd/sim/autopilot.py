@@ -22,7 +22,8 @@ from avoidd.sim.flight_modes import Behaviour, Hold, Land, ReturnToLaunch, Stabi
 from avoidd.sim.guided import Guided
 from avoidd.sim.mission_store import MissionStore
 from avoidd.sim.options import SimOptions
-from avoidd.sim.position_control import Limits, PositionController
+from avoidd.sim.position_control import POS_GAIN, Limits, PositionController
+from avoidd.sim.proximity import Proximity, VelocityLimit
 from avoidd.sim.setpoints import decode_setpoint
 from avoidd.sim.track import TrackSample
 from avoidd.sim.wind import Wind
@@ -55,6 +56,8 @@ class Autopilot:
                              options.max_speed_down_m_s, options.max_accel_m_s2,
                              options.max_jerk_m_s3)
         self.controller = PositionController(self.limits)
+        self.proximity = Proximity(options.avoid_margin_m, options.proximity_filter_hz,
+                                   POS_GAIN, options.max_accel_m_s2)
         self.mission = MissionStore()
         self.events = Events()
         self.origin: GeoPoint = options.home
@@ -167,6 +170,14 @@ class Autopilot:
             return
         sp = decode_setpoint(msg, self.est_pos, self.airframe.yaw_rad)
         self.behaviour.setpoint(self, sp, t)
+
+    def avoidance(self, t: float, position_target: bool = False) -> VelocityLimit | None:
+        """Simple avoidance's velocity limit now, or None: disabled, no proximity data, or a
+        position target (which ArduPilot does not limit, see avoidd.sim.proximity)."""
+        if not self.options.avoid_enable or (position_target
+                                             and not self.options.avoid_position_targets):
+            return None
+        return self.proximity.limiter(self.airframe.yaw_rad, t)
 
     def guided_yaw(self, target: YawTarget) -> bool:
         """MAV_CMD_CONDITION_YAW in GUIDED."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avoidd.geo import GeoPoint
+from avoidd.mavlink.signing import KeyFileError, read_key_file
 from avoidd.sim.camera_task import (
     CameraArgError,
     CameraSetup,
@@ -71,6 +72,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed of the GPS noise and gust random streams")
     parser.add_argument("--track", default=None, metavar="FILE",
                         help="append the true track as JSON lines to FILE")
+    parser.add_argument("--signing-key-file", default=None, metavar="FILE",
+                        help="MAVLink 2 signing key file, as the daemon's link."
+                             "signing_key_file: sign everything, drop unsigned frames")
     add_camera_arguments(parser)
 
 
@@ -97,6 +101,7 @@ def parse_config(args: argparse.Namespace) -> SimConfig:
             wind_from_deg=_float(args.wind_from_deg, "--wind-from-deg"),
             gust_m_s=_float(args.gust_m_s, "--gust-m-s"),
             seed=_int(args.seed, "--seed"),
+            signing_key=_signing_key(getattr(args, "signing_key_file", None)),
         )
     except SimOptionsError as err:
         option = OPTION_OF_FIELD.get(err.field, err.field)
@@ -158,6 +163,15 @@ def _int(value: object, option: str) -> int:
         return int(str(value))
     except ValueError:
         raise ArgError(f"{option}: expected an integer, got {value!r}") from None
+
+
+def _signing_key(path: str | None) -> bytes | None:
+    if path is None:
+        return None
+    try:
+        return read_key_file(path)
+    except KeyFileError as err:
+        raise ArgError(f"--signing-key-file: {path}: {err}") from err
 
 
 def _host_port(value: str) -> tuple[str, int]:

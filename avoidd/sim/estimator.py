@@ -2,7 +2,9 @@
 
 A new noise sample is drawn at each GPS fix (GPS_RATE_HZ) and held until the next, which is
 what a GPS-fed EKF looks like from outside: the reported position jumps by fix noise, the
-controller flies on it, so the noise shows up as real wobble of the true track.
+controller flies on it, so the noise shows up as real wobble of the true track. A GPS glitch
+(`glitch_ned`, set by the fault suite) shifts the estimate and not the vehicle, so the
+controller moves the true vehicle the other way.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ class PositionEstimator:
         self._rng = rng
         self._noise = np.zeros(3)
         self._next_fix_s: float | None = None
+        self.glitch_ned = np.zeros(3)  # a GPS jump: added to the estimate until set back
         self.pos_ned = np.zeros(3)
         self.vel_ned = np.zeros(3)
 
@@ -27,5 +30,5 @@ class PositionEstimator:
         if self.noise_std_m > 0.0 and (self._next_fix_s is None or t_s >= self._next_fix_s):
             self._noise = self._rng.normal(0.0, self.noise_std_m, 3)
             self._next_fix_s = t_s + 1.0 / GPS_RATE_HZ
-        self.pos_ned = true_pos + self._noise
+        self.pos_ned = true_pos + self._noise + self.glitch_ned
         self.vel_ned = true_vel.copy()

@@ -34,10 +34,14 @@ class GroundStation:
     """MAVLink ground-control client for one vehicle (`target_system`, `target_component`)."""
 
     def __init__(self, target_system: int = 1, target_component: int = 1,
-                 now: float = 0.0) -> None:
+                 now: float = 0.0, signing_key: bytes | None = None) -> None:
+        """`signing_key`: sign what it sends and drop unsigned frames, as Mission Planner does
+        with a key; its timestamp starts low and catches up with the first signed frame."""
         self.target_system = target_system
         self.target_component = target_component
         self._codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        if signing_key is not None:
+            self._codec.enable_signing(signing_key, link_id=0, timestamp=0)
         self._out: list[bytes] = []
         self._next_heartbeat = now
 

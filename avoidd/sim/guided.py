@@ -3,7 +3,8 @@
 As ArduPilot Copter: position targets are held forever; their velocity/acceleration
 feed-forward moves the target along and stops after GUID_TIMEOUT without a new setpoint;
 velocity and acceleration targets stop after GUID_TIMEOUT, then the vehicle holds where it
-stops. A setpoint in an unsupported frame stops the vehicle.
+stops. A setpoint in an unsupported frame stops the vehicle. With simple avoidance on,
+velocity targets are limited short of obstacles (avoidd.sim.proximity).
 """
 
 from __future__ import annotations
@@ -109,10 +110,11 @@ class Guided(Behaviour):
             self._pos = self._pos + self._vel * dt
             self._vel = self._vel + self._acc * dt
             return ControlTarget(pos_ned=self._pos.copy(), vel_ned=self._vel.copy(),
-                                 acc_ned=self._acc.copy(), speed_xy_m_s=ap.speed_xy_m_s), yaw
+                                 acc_ned=self._acc.copy(), speed_xy_m_s=ap.speed_xy_m_s,
+                                 avoid=ap.avoidance(t, position_target=True)), yaw
         if self.submode is Submode.VELOCITY:
             return ControlTarget(vel_ned=self._vel.copy(), acc_ned=self._acc.copy(),
-                                 speed_xy_m_s=ap.speed_xy_m_s), yaw
+                                 speed_xy_m_s=ap.speed_xy_m_s, avoid=ap.avoidance(t)), yaw
         if self.submode is Submode.ACCELERATION:
             lim = ap.limits
             self._vel = limit_ned(self._vel + self._acc * dt, ap.speed_xy_m_s,

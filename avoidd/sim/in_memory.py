@@ -108,12 +108,22 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
         companion = Companion(config, harness.now, onboard.poses, planning)
         harness.add_ticker(onboard.tick)
-    gcs = GroundStation(now=harness.now)
+        harness.add_ticker(lambda now: _report_perception(onboard, companion))
+    gcs = GroundStation(now=harness.now, signing_key=sim.options.signing_key)
     channel = harness.attach(companion, up=up, down=down)
     harness.attach(gcs)
     if not harness.run_until(lambda: companion.link_up and gcs.vehicle_mode is not None, 5):
         raise FlightError("the daemon never heard the vehicle")
     return Flight(harness, sim, companion, gcs, channel, world=world, onboard=onboard)
+
+
+def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
+    """What the daemon's perception loop does with each report: health inputs and the
+    backstop's sectors to the companion."""
+    companion.on_perception(onboard.frame_t_s, onboard.freeze.frozen_since_s, onboard.map_t_s)
+    sectors = onboard.poll_sectors()
+    if sectors is not None:
+        companion.on_obstacle_sectors(sectors)
 
 
 def fly_mission(items: list[MissionItem], *, config: Config | None = None,

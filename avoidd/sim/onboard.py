@@ -12,11 +12,13 @@ from dataclasses import dataclass, field
 
 from avoidd.config import Config
 from avoidd.geometry import Pose
+from avoidd.perception.backstop import ObstacleSectors, SectorStream
 from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.planning.from_config import map_report_rate_hz
 from avoidd.planning.service import InlinePlanning
+from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame, Intrinsics
 from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
@@ -47,7 +49,9 @@ class OnboardStats:
 
 class OnboardPerception:
     """Call `tick(now)` after every simulator step; it renders and maps when frames are due
-    and hands the planner a map export at the configured snapshot rate."""
+    and hands the planner a map export at the configured snapshot rate. The backstop's
+    sectors of each frame due (`backstop.rate_hz`) are `sectors`; `poll_sectors` hands each
+    out once, as PerceptionProcess.poll_sectors does, for the MAVLink side to send."""
 
     def __init__(self, config: Config, world: World, vehicle: SimVehicle,
                  planning: InlinePlanning, camera_fps: float = 15.0, seed: int = 0) -> None:
@@ -65,6 +69,9 @@ class OnboardPerception:
                                            self.mount, config.perception.pose_tolerance_s)
         self.poses = PipelinePoses(self.pipeline)
         self.pending = PendingFrame(self.pipeline, config.perception.pose_tolerance_s)
+        self.backstop = SectorStream.from_config(config, self.mount)
+        self.sectors: ObstacleSectors | None = None
+        self._polled: ObstacleSectors | None = None
         self.rng = self.model.rng()
         self.frame_period_s = 1.0 / camera_fps
         self.report_period_s = 1.0 / map_report_rate_hz(config)
@@ -72,6 +79,13 @@ class OnboardPerception:
         self._next_report_s = 0.0
         self._seq = 0
         self.stats = OnboardStats()
+        # Camera faults, for tests and the fault suite: "drop" delivers no frames, "freeze"
+        # delivers the last one again and again, as a hung driver does.
+        self.fault: str | None = None
+        self.freeze = FrameFreezeDetector()
+        self.frame_t_s: float | None = None  # the newest frame's arrival
+        self.map_t_s: float | None = None  # the newest map handed to planning
+        self._last_depth = None
 
     def tick(self, now: float) -> None:
         self.pending.offer(None, now)
@@ -87,15 +101,34 @@ class OnboardPerception:
             self.stats.leaves.append(export.num_leaves)
             self.planning.expect_map(self._next_report_s)
             self.planning.submit_map(export, now)
+            self.map_t_s = now
+
+    def poll_sectors(self) -> ObstacleSectors | None:
+        """The newest sectors if not handed out yet, else None."""
+        if self.sectors is self._polled:
+            return None
+        self._polled = self.sectors
+        return self.sectors
 
     def _frame(self, now: float) -> None:
+        if self.fault == "drop":
+            return
         started = time.perf_counter()
-        _, body = true_body_pose(self.vehicle)
-        depth = render(self.model, self.world, self.vehicle.truth.t_s,
-                       body.compose(self.mount), self.rng)
+        if self.fault == "freeze" and self._last_depth is not None:
+            depth = self._last_depth
+        else:
+            _, body = true_body_pose(self.vehicle)
+            depth = render(self.model, self.world, self.vehicle.truth.t_s,
+                           body.compose(self.mount), self.rng)
+        self._last_depth = depth
         rendered = time.perf_counter()
         self._seq += 1
-        self.pending.offer(DepthFrame.checked(depth, self.intrinsics, now, self._seq), now)
+        frame = DepthFrame.checked(depth, self.intrinsics, now, self._seq)
+        self.frame_t_s = now
+        self.freeze.update(frame, now)
+        if self.backstop is not None:
+            self.sectors = self.backstop.offer(frame, self.pipeline.poses) or self.sectors
+        self.pending.offer(frame, now)
         self.stats.frames += 1
         self.stats.render_s += rendered - started
         self.stats.perception_s += time.perf_counter() - rendered

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 from avoidd.geo import GeoPoint
 
@@ -38,6 +38,21 @@ class SimOptions:
     physics_rate_hz: float = 200.0
     track_rate_hz: float = 10.0
     seed: int = 0
+    # Simple avoidance from the companion's OBSTACLE_DISTANCE (avoidd.sim.proximity says what
+    # is modelled): AVOID_ENABLE with bit 1 (UseProximitySensor) and PRX1_TYPE = 2 (MAVLink).
+    avoid_enable: bool = False
+    # AVOID_MARGIN. ArduPilot's default, 2 m, would stall every corridor our planner flies
+    # (about 0.2 m from the airframe, 0.5 m from the body origin, past box edges). It must
+    # exceed 0.6 m, ArduPilot's nearest boundary point, or a nearer obstacle is crept into;
+    # 0.7 m stops the airframe (0.3 m half width) about 0.4 m short of what is ahead.
+    avoid_margin_m: float = 0.7
+    proximity_filter_hz: float = 0.25  # PRX_FILT: low-pass on each proximity face; 0 = off
+    # Not ArduPilot: also limit GUIDED position (+ velocity) targets, which Copter leaves
+    # alone, to see what the backstop would do if they were limited.
+    avoid_position_targets: bool = False
+    # MAVLink 2 signing key (32 bytes), as set with SETUP_SIGNING: every link signs what it
+    # sends and drops unsigned frames but RADIO_STATUS, as ArduPilot's non-USB ports do.
+    signing_key: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -54,7 +69,7 @@ class SimOptions:
                 raise SimOptionsError(name, f"must be > 0, got {getattr(self, name)!r}")
         non_negative = (
             "ekf_ready_s", "position_noise_m", "wind_speed_m_s", "gust_m_s", "rtl_alt_m",
-            "disarm_delay_s",
+            "disarm_delay_s", "avoid_margin_m", "proximity_filter_hz",
         )
         for name in non_negative:
             if getattr(self, name) < 0:
@@ -67,3 +82,5 @@ class SimOptions:
             raise SimOptionsError("home", f"longitude {self.home.lon_deg} outside [-180, 180]")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise SimOptionsError("seed", f"must be a non-negative integer, got {self.seed!r}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise SimOptionsError("signing_key", f"must be 32 bytes, got {len(self.signing_key)}")

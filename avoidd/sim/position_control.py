@@ -10,6 +10,7 @@ jerk limit. The airframe then tracks the reference with a cascaded P (position) 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,7 @@ class ControlTarget:
     """What to follow. NaN components of `pos_ned` are velocity-controlled axes.
 
     `hold_xy` False means no horizontal control (level attitude, drift with the wind).
+    `avoid` limits the desired velocity, as simple avoidance does (avoidd.sim.proximity).
     """
 
     pos_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
@@ -52,6 +54,7 @@ class ControlTarget:
     acc_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     speed_xy_m_s: float | None = None  # overrides Limits.speed_xy_m_s when set
     hold_xy: bool = True
+    avoid: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 class PositionController:
@@ -118,6 +121,8 @@ class PositionController:
             desired[:2] += sqrt_controller_vec(pos[:2] - self.ref_pos[:2], POS_GAIN, brake)
         if not math.isnan(pos[2]):
             desired[2] += sqrt_controller(pos[2] - self.ref_pos[2], POS_GAIN, brake)
+        if target.avoid is not None:
+            desired = target.avoid(desired)
         return limit_ned(desired, speed_xy, lim.speed_up_m_s, lim.speed_down_m_s)
 
     def _shape_reference(self, desired_vel: np.ndarray, acc_ff: np.ndarray, speed_xy: float,

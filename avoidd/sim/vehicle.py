@@ -61,10 +61,18 @@ class SimVehicle:
         """A new link (TCP client, UDP peer, in-memory peer); streams start on it at once."""
         channel = self._next_channel
         self._next_channel += 1
+        codec = Codec(SYSTEM_ID, COMPONENT_ID)
+        if self.options.signing_key is not None:
+            # Like an ArduPilot without GPS time: the timestamp starts low and catches up
+            # with the first signed frame received (link id = channel, as ArduPilot's).
+            codec.enable_signing(self.options.signing_key, link_id=channel % 256, timestamp=0)
         self._channels[channel] = _Channel(
-            Codec(SYSTEM_ID, COMPONENT_ID),
-            StreamSchedule(self._ap.t_s, self._telemetry.message_ids), bytearray())
+            codec, StreamSchedule(self._ap.t_s, self._telemetry.message_ids), bytearray())
         return channel
+
+    def rejected_frames(self, channel: int) -> int:
+        """Frames dropped on `channel` for a missing or wrong signature."""
+        return self._channels[channel].codec.rejected_frames
 
     def close_channel(self, channel: int) -> None:
         self._channels.pop(channel, None)
@@ -151,6 +159,8 @@ class SimVehicle:
             result = self._commands.set_mode(msg.base_mode, msg.custom_mode, now)
             # ArduPilot acks SET_MODE with COMMAND_ACK whose command is the message id (11).
             self._ack(channel, msg, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
+        elif kind == "OBSTACLE_DISTANCE":
+            self._ap.proximity.handle(msg, now)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # MAVLink: a request; the reply carries our clock in tc1 (ns)
                 tc1 = int(round((now - self._boot_s) * 1e9))

@@ -52,3 +52,43 @@ def test_the_planner_process_plans_around_a_wall_and_exits_cleanly() -> None:
     assert lines[1] == "around or over True", lines
     assert "leaked" not in result.stderr, result.stderr[-2000:]
     assert len(lines) == 2, result.stdout  # nothing else on stdout: OMPL's log is routed
+
+
+RESTART = textwrap.dedent("""
+    import time
+    from avoidd.clock import Clock
+    from avoidd.config import default_config
+    from avoidd.planning.process import PlannerProcess
+
+    def wait(cond, s=60):
+        end = time.monotonic() + s
+        while time.monotonic() < end and not cond():
+            time.sleep(0.02)
+        return cond()
+
+    clock = Clock()
+    planner = PlannerProcess(default_config(), clock)
+    print("before start", planner.last_heard_s)
+    planner.start()
+    print("heard", wait(lambda: planner.last_heard_s is not None))
+    planner._proc.kill()  # a crash
+    print("dead", wait(lambda: not planner.alive, 5))
+    stale = clock.now() - planner.last_heard_s
+    time.sleep(0.3)
+    print("silent", clock.now() - planner.last_heard_s > stale + 0.25)
+    planner.restart()
+    print("again", wait(lambda: planner.alive and planner.last_heard_s is not None
+                        and clock.now() - planner.last_heard_s < 0.5))
+    planner.stop()
+    print("stopped", not planner.alive)
+""")
+
+
+def test_a_crashed_planner_shows_silent_and_restarts() -> None:
+    # What the health check reads (avoidd.safety.health): alive, and when the loop last ran.
+    result = subprocess.run([sys.executable, "-c", RESTART], cwd=ROOT, capture_output=True,
+                            text=True, timeout=180)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.split() == ["before", "start", "None", "heard", "True", "dead", "True",
+                                     "silent", "True", "again", "True", "stopped", "True"], \
+        result.stdout

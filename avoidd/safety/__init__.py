@@ -1,0 +1,1 @@
+"""Safety: one pure health verdict from the age of every input a flight depends on."""

@@ -1,0 +1,102 @@
+"""The autopilot as a backstop, flown in memory: the straight-line planner (no avoidance of
+ours) flies a mission straight at a wall while the on-board perception streams
+OBSTACLE_DISTANCE from the simulated D435 to the simulated Copter's simple avoidance.
+
+The sending is glued in here (the daemon's wiring is the companion's business): every new
+sector set of the in-memory perception goes out on the companion's session."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from avoidd.config import default_config
+from avoidd.geo import GeoPoint, ned_to_geo
+from avoidd.mavlink.codec import mavlink
+from avoidd.mission.items import MissionItem
+from avoidd.planning.from_config import airframe_half_m
+from avoidd.sim.assessment import airborne, clearance
+from avoidd.sim.in_memory import Flight, make_flight
+from avoidd.sim.options import SimOptions
+from avoidd.sim.scenario import scenario_config
+from avoidd.sim.world import World
+from avoidd.sim.world_file import parse_world_text
+
+HOME = GeoPoint(45.0628, 7.6590, 240.0)
+WALL_N = 8.0  # the wall's near face
+MARGIN_M = 0.7
+AIRFRAME = airframe_half_m(default_config())
+
+
+def _world(tmp_path: Path) -> World:
+    text = "\n".join([
+        "name: wall",
+        f"home: {{lat_deg: {HOME.lat_deg}, lon_deg: {HOME.lon_deg}, alt_m: {HOME.alt_m}}}",
+        "floor: true",
+        "obstacles:",
+        f"  - {{type: box, center_ned: [{WALL_N + 0.2}, 0.0, -1.5], size_m: [0.4, 6.0, 3.0],"
+        " yaw_deg: 0}",
+    ])
+    return World(parse_world_text(text + "\n", tmp_path / "wall.yaml"))
+
+
+def _items() -> list[MissionItem]:
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    goal = ned_to_geo(HOME, 16.0, 0.0, 0.0)
+    return [
+        MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT,
+                    x=round(HOME.lat_deg * 1e7), y=round(HOME.lon_deg * 1e7), z=HOME.alt_m),
+        MissionItem(1, rel, mavlink.MAV_CMD_NAV_TAKEOFF, z=1.5),
+        MissionItem(2, rel, mavlink.MAV_CMD_NAV_WAYPOINT, x=round(goal.lat_deg * 1e7),
+                    y=round(goal.lon_deg * 1e7), z=1.5),
+        MissionItem(3, rel, mavlink.MAV_CMD_NAV_LAND),
+    ]
+
+
+def _stream_backstop(flight: Flight) -> list[int]:
+    """Send each new sector set as OBSTACLE_DISTANCE; returns the seqs sent (for the test)."""
+    sent: list[int] = []
+    onboard = flight.onboard
+    assert onboard is not None
+
+    def tick(now: float) -> None:
+        if (sectors := onboard.poll_sectors()) is not None:
+            flight.companion.session.send(sectors.message())
+            sent.append(sectors.seq)
+
+    flight.harness.add_ticker(tick)
+    return sent
+
+
+def _fly_at_the_wall(tmp_path: Path, **avoid) -> tuple[Flight, list[int]]:
+    base = default_config()
+    config = scenario_config("smooth", dataclasses.replace(
+        base, planning=dataclasses.replace(base.planning, planner="straight_line")))
+    options = SimOptions(home=HOME, ekf_ready_s=2.0, avoid_enable=True, avoid_margin_m=MARGIN_M,
+                         proximity_filter_hz=0.0, **avoid)
+    flight = make_flight(config=config, options=options, world=_world(tmp_path))
+    sent = _stream_backstop(flight)
+    flight.upload(_items())
+    flight.start()
+    flight.harness.run_until(lambda: flight.sim.truth.north_m > WALL_N + 1.0, 15.0)
+    return flight, sent
+
+
+def test_position_targets_fly_through_the_backstop_as_in_ardupilot(tmp_path: Path) -> None:
+    # avoidd streams position + velocity targets, which ArduPilot's GUIDED does not limit.
+    flight, sent = _fly_at_the_wall(tmp_path)
+    assert len(sent) > 20
+    assert clearance(flight.sim.track, flight.world, AIRFRAME).collided
+
+
+def test_limited_targets_stop_short_of_the_wall(tmp_path: Path) -> None:
+    # What the stream does where simple avoidance applies (see avoidd.sim.proximity).
+    flight, sent = _fly_at_the_wall(tmp_path, avoid_position_targets=True)
+    track = airborne(flight.sim.track)
+    furthest = max(s.north_m for s in track)
+    assert WALL_N - MARGIN_M - 0.6 < furthest <= WALL_N - MARGIN_M + 0.1
+    seen = clearance(flight.sim.track, flight.world, AIRFRAME)
+    assert 0.2 < seen.min_m < 0.7  # the airframe stopped about the margin less its half
+    t_s = [s.t_s for s in flight.sim.track]
+    rate_hz = len(sent) / (t_s[-1] - t_s[0])
+    assert rate_hz >= 9.0  # OBSTACLE_DISTANCE at about 10 Hz from a 15 fps camera
