@@ -30,6 +30,7 @@ OPTION_OF_FIELD = {
     "position_noise_m": "--position-noise-m", "wind_speed_m_s": "--wind-speed-m-s",
     "wind_from_deg": "--wind-from-deg", "gust_m_s": "--gust-m-s",
     "ekf_ready_s": "--ekf-ready-s", "home": "--home", "seed": "--seed",
+    "guid_timeout_s": "--guid-timeout-s",
 }
 
 
@@ -68,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="arming is refused before this sim time")
     parser.add_argument("--home", default=f"{h.lat_deg},{h.lon_deg},{h.alt_m}",
                         metavar="LAT,LON,ALT", help="home and EKF origin (deg, deg, m AMSL)")
+    parser.add_argument("--guid-timeout-s", default=str(_D.guid_timeout_s), metavar="S",
+                        help="GUID_TIMEOUT: a target's velocity feed-forward stops moving it "
+                             "this long after the last setpoint (ArduPilot's default 3)")
     parser.add_argument("--seed", default=str(_D.seed), metavar="N",
                         help="seed of the GPS noise and gust random streams")
     parser.add_argument("--track", default=None, metavar="FILE",
@@ -101,6 +105,7 @@ def parse_config(args: argparse.Namespace) -> SimConfig:
             wind_from_deg=_float(args.wind_from_deg, "--wind-from-deg"),
             gust_m_s=_float(args.gust_m_s, "--gust-m-s"),
             seed=_int(args.seed, "--seed"),
+            guid_timeout_s=_float(args.guid_timeout_s, "--guid-timeout-s"),
             signing_key=_signing_key(getattr(args, "signing_key_file", None)),
         )
     except SimOptionsError as err:
