@@ -2,8 +2,8 @@
 ours) flies a mission straight at a wall while the on-board perception streams
 OBSTACLE_DISTANCE from the simulated D435 to the simulated Copter's simple avoidance.
 
-The sending is glued in here (the daemon's wiring is the companion's business): every new
-sector set of the in-memory perception goes out on the companion's session."""
+The companion sends every new sector set of the in-memory perception on its session, as the
+daemon does with its perception process's."""
 
 from __future__ import annotations
 
@@ -54,17 +54,17 @@ def _items() -> list[MissionItem]:
 
 
 def _stream_backstop(flight: Flight) -> list[int]:
-    """Send each new sector set as OBSTACLE_DISTANCE; returns the seqs sent (for the test)."""
+    """Record each sector set the companion sends as OBSTACLE_DISTANCE (make_flight wires
+    the in-memory perception to it, as the daemon's tick loop does); returns their seqs."""
     sent: list[int] = []
-    onboard = flight.onboard
-    assert onboard is not None
+    companion = flight.companion
+    send = companion.on_obstacle_sectors
 
-    def tick(now: float) -> None:
-        if (sectors := onboard.poll_sectors()) is not None:
-            flight.companion.session.send(sectors.message())
-            sent.append(sectors.seq)
+    def recorded(sectors) -> None:
+        sent.append(sectors.seq)
+        send(sectors)
 
-    flight.harness.add_ticker(tick)
+    companion.on_obstacle_sectors = recorded
     return sent
 
 
