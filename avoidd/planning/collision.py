@@ -259,14 +259,6 @@ def _lattice(radius_m: float, res: float) -> np.ndarray:
     return offsets[keep][np.argsort(d[keep], kind="stable")]
 
 
-def _skip_way_out(bad: np.ndarray, s: np.ndarray, leave_m: float) -> None:
-    """Clear (in place) a leading run of `bad` samples that ends within `leave_m`."""
-    if leave_m > 0 and len(bad) and bad[0]:
-        out = np.flatnonzero(~bad)
-        if len(out) and s[out[0]] <= leave_m:
-            bad[:out[0]] = False
-
-
 def _dilate26(x: np.ndarray) -> np.ndarray:
     """x grown by one cell to all 26 neighbours."""
     for axis in range(3):
@@ -459,20 +451,19 @@ class CollisionWorld:
         samples, s = self._samples(points)
         ahead = s <= max_m
         hit = self.occupied(samples[ahead])
-        _skip_way_out(hit, s[ahead], leave_m)
+        if leave_m > 0 and len(hit) and hit[0]:
+            out = np.flatnonzero(~hit)
+            if len(out) and s[ahead][out[0]] <= leave_m:
+                hit[:out[0]] = False
         first = np.flatnonzero(hit)
         return float(s[ahead][first[0]]) if len(first) else None
 
-    def seen_free_m(self, points: np.ndarray, leave_m: float = 0.0) -> float:
+    def seen_free_m(self, points: np.ndarray) -> float:
         """Arc length of the first invalid sample (near rule included), or the whole length
-        of the polyline when every sample is valid. A run of invalid samples at the start
-        that ends within `leave_m` is skipped, as in `first_blocked_m`: the vehicle is
-        leaving it, and a limit at 0 would hold it there for good."""
+        of the polyline when every sample is valid."""
         samples, s = self._samples(points)
-        bad = ~self.valid(samples)
-        _skip_way_out(bad, s, leave_m)
-        first = np.flatnonzero(bad)
-        return float(s[first[0]]) if len(first) else float(s[-1]) if len(s) else 0.0
+        bad = np.flatnonzero(~self.valid(samples))
+        return float(s[bad[0]]) if len(bad) else float(s[-1]) if len(s) else 0.0
 
     def repair(self, point: NED | np.ndarray, radius_m: float) -> NED | None:
         """The nearest valid state within `radius_m`, on a lattice at voxel spacing around

@@ -25,15 +25,11 @@ _STEPS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-
                    if (i, j, k) != (0, 0, 0)])
 
 
-def grid_path(world: CollisionWorld, start: NED, goal: NED, block_cells: int = BLOCK_CELLS,
-              band_m: float | None = None) -> list[NED] | None:
+def grid_path(world: CollisionWorld, start: NED, goal: NED,
+              block_cells: int = BLOCK_CELLS) -> list[NED] | None:
     """Start, block centres, goal: a path of neighbouring blocks whose every cell is valid,
     or None when no such path joins blocks in straight sight of start and goal. Unchecked
-    between the blocks' centres: the caller re-checks (see the module docstring).
-
-    Every step costs the same, diagonals too, so a climb on the way costs nothing: with
-    `band_m`, only blocks within that height of the start's and the goal's are searched,
-    which keeps the path at the mission's altitude where it can be."""
+    between the blocks' centres: the caller re-checks (see the module docstring)."""
     f = block_cells
     cells, lo = world.surely_valid_cells()
     n = np.array(cells.shape) // f
@@ -43,13 +39,9 @@ def grid_path(world: CollisionWorld, start: NED, goal: NED, block_cells: int = B
         for dj in range(f):
             for dk in range(f):
                 inner &= cells[di:n[0] * f:f, dj:n[1] * f:f, dk:n[2] * f:f]
-    res = world.resolution_m
-    if band_m is not None:
-        z = ((np.arange(n[2]) * f + lo[2] + f / 2) * res)
-        low, high = min(start[2], goal[2]) - band_m, max(start[2], goal[2]) + band_m
-        inner &= ((z >= low) & (z <= high))[None, None, :]
     blocks[1:-1, 1:-1, 1:-1] = inner
     world.meter.cells += cells.size
+    res = world.resolution_m
 
     def centre(index: np.ndarray) -> np.ndarray:
         return ((index - 1) * f + lo + f / 2) * res

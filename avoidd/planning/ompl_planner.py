@@ -59,8 +59,6 @@ _FEASIBLE_RANGE_M = 2.0
 _DETOUR = 1.2
 # How far a start inside the grown obstacles may step out of them (a voxel and a half).
 _STEP_OUT_M = 0.15
-# The grid search first keeps within this height of the ends (see grid_search.grid_path).
-_GRID_BAND_M = 0.5
 
 
 class _SegmentCheck(ob.MotionValidator):
@@ -266,9 +264,7 @@ class OmplPlanner:
 
     def _grid(self, s: NED, g: NED, world: CollisionWorld) -> list[NED] | None:
         """The grid search's path (see grid_search), polished, if it checks out."""
-        raw = grid_path(world, s, g, band_m=_GRID_BAND_M)
-        if raw is None:
-            raw = grid_path(world, s, g)
+        raw = grid_path(world, s, g)
         if raw is None:
             return None
         points = self._polish(raw, world)

@@ -235,7 +235,7 @@ class Replanner:
             # vehicle slows while the planner works instead of after.
             leg.blocked_prefix = self._committed(points, s_ref, blocked)
             return [brake]
-        free = s_ref + self.world.seen_free_m(remaining, leave_m=_LEAVE_M)
+        free = s_ref + self.world.seen_free_m(remaining)
         return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t())]
 
     def _committed(self, points: tuple[NED, ...], s_ref: float,
@@ -305,8 +305,7 @@ class Replanner:
         # A goal repaired out of an obstacle counts as reached where the repair put it.
         leg.final = math.dist(path.goal, leg.goal) <= max(
             _GOAL_MATCH_M, self.settings.planner.repair_radius_m + _GOAL_MATCH_M)
-        free = (self.world.seen_free_m(path.points, leave_m=_LEAVE_M) if self.world is not None
-                else math.inf)
+        free = self.world.seen_free_m(path.points) if self.world is not None else math.inf
         return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
                           self._map_t(), compute_ms)
 

@@ -49,7 +49,7 @@ class FakeWorld:
                 return s
         return None
 
-    def seen_free_m(self, points, leave_m=0.0):
+    def seen_free_m(self, points):
         return min(self.free, Path(tuple(map(tuple, points))).length_m)
 
 
