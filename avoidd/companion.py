@@ -243,7 +243,11 @@ class Companion:
                 self.sequencer.planning_lost()  # what was planned before may be stale
             self.sequencer.tick(self.session.state, now)
         elif health.action is Action.HOLD:
-            self.sequencer.safe_hold(self.session.state, now, self.health_limits.hold_kind)
+            if self.sequencer.phase in (Phase.HANDED_OVER, Phase.FINISHED):
+                # LAND or RTL has the vehicle: only bookkeeping is left (the disarm).
+                self.sequencer.tick(self.session.state, now)
+            else:
+                self.sequencer.safe_hold(self.session.state, now, self.health_limits.hold_kind)
 
     def _first_look(self, now: float) -> bool:
         """True while a daemon (re)started under a vehicle already flying in GUIDED waits for
