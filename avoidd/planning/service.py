@@ -3,7 +3,11 @@ collect updates. `InlinePlanning` runs the Replanner in the caller's process; th
 simulator uses it with `simulate_compute=True`, so a plan that took 40 ms of compute time
 reaches the vehicle 40 ms of simulated time later, as it would from the planner process.
 Compute time is what the Replanner's meter says: wall time, or the modelled time that makes
-simulated flights repeatable (avoidd.planning.compute)."""
+simulated flights repeatable (avoidd.planning.compute).
+
+It answers to the companion's planner health check as the planner process does (`alive`,
+`last_heard_s`, `restart`), so the fault suite can kill it (`down`) and the companion's
+restart path runs in memory too."""
 
 from __future__ import annotations
 
@@ -24,13 +28,57 @@ class PlanningPort(Protocol):
 
 
 class InlinePlanning:
-    def __init__(self, replanner: Replanner, simulate_compute: bool = False) -> None:
+    def __init__(self, replanner: Replanner, simulate_compute: bool = False,
+                 now: float = 0.0, restart_s: float = 1.0) -> None:
+        """`now`: when it was made (it answers from then on); `restart_s`: how long a
+        restarted planner takes to answer, as a new process loading OMPL does."""
         self.replanner = replanner
         self.simulate_compute = simulate_compute
         self._busy_until = -1.0
         self._pending: list[Update] = []
         self._next_map_s = math.inf
         self.compute_s_total = 0.0
+        self.down = False  # a fault: the planner is gone, and says nothing until restarted
+        self.restart_s = restart_s
+        self.restarts = 0
+        self._heard_s: float | None = now
+        self._starting = False
+        self._up_at_s = -math.inf
+
+    @property
+    def alive(self) -> bool:
+        return not self.down
+
+    @property
+    def last_heard_s(self) -> float | None:
+        """When it last answered (None: a restarted planner not answering yet)."""
+        return self._heard_s
+
+    def restart(self) -> None:
+        """A new planner in place of a dead one: what the old one owed is dropped (the
+        sequencer plans its leg anew), and it answers `restart_s` after its first call."""
+        self.down = False
+        self.restarts += 1
+        self.replanner.cancel()
+        self.replanner.world = None
+        self._pending = []
+        self._busy_until = -1.0
+        self._heard_s = None
+        self._starting = True
+
+    def _up(self, now: float) -> bool:
+        """Whether it runs at `now`. Its loop goes round, and is heard, whenever it is not
+        busy with a plan (a solve holds the planner process's loop as long)."""
+        if self.down:
+            return False
+        if self._starting:
+            self._starting = False
+            self._up_at_s = now + self.restart_s
+        if now < self._up_at_s:
+            return False
+        if now >= self._busy_until:
+            self._heard_s = now
+        return True
 
     def expect_map(self, at_s: float) -> None:
         """The next map arrives at `at_s`: work still running then is cut short where it
@@ -39,10 +87,15 @@ class InlinePlanning:
 
     def submit_map(self, export: MapExport, now: float) -> None:
         """A new map: work on it now, as the planner process would on its arrival."""
+        if self.down:
+            return
         self.replanner.on_map(export)
         self._work(now)
 
     def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None:
+        """While down it is lost; while restarting it waits, as in the new process's inbox."""
+        if self.down:
+            return
         self.replanner.request(leg_id, start, goal)
         self._work(now)
 
@@ -51,18 +104,21 @@ class InlinePlanning:
         self._pending = []
 
     def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
-        self.replanner.progress(reference, vehicle, velocity)
+        if not self.down:
+            self.replanner.progress(reference, vehicle, velocity)
 
     def ready(self, now: float) -> bool:
         """Updates wait to be collected (the caller may act on them before its next tick).
         Asked every simulator step, it also starts waiting work the moment the planner is
         free, as the planner process's loop would."""
+        if not self._up(now):
+            return False
         if now >= self._busy_until and not self._pending and self.replanner.has_work:
             self._work(now)
         return bool(self._pending) and now >= self._busy_until
 
     def poll(self, now: float) -> list[Update]:
-        if now < self._busy_until:
+        if not self._up(now) or now < self._busy_until:
             return []
         out, self._pending = self._pending, []
         self._work(now)
@@ -73,7 +129,7 @@ class InlinePlanning:
     def _work(self, now: float) -> None:
         """Run the Replanner once if it is free; with `simulate_compute` it stays busy, and
         its results wait, for the compute time the work took."""
-        if now < self._busy_until:
+        if not self._up(now) or now < self._busy_until:
             return
         meter = self.replanner.meter
         started = meter.now()
