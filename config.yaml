@@ -79,6 +79,10 @@ guidance:
   # Metres: the position target runs at most this far ahead of the vehicle, 0.2..10, so a
   # target left behind by a dead daemon is never far from where the vehicle can stop.
   max_lead_m: 2.0
+  # Metres, 0..5: on a slow link (a telemetry radio) every pose arrives late and every
+  # setpoint takes effect late; the speed is capped so the vehicle flies at most this far in
+  # one round trip (measured by TIMESYNC): 0.4 s of round trip caps it at 0.75 m/s. 0 = no cap.
+  latency_budget_m: 0.3
   # Metres: in thesis mode the next path waypoint is sent within this distance, 0.05..2.
   thesis_accept_m: 0.15
 
@@ -157,6 +161,9 @@ perception:
   ground_clearance_m: 0.15
   # Seconds: a frame with no vehicle pose this close in time is dropped, 0.005..0.5.
   pose_tolerance_s: 0.05
+  # Seconds a frame waits for the pose at its time, 0.05..2: poses come over MAVLink, and a
+  # slow link (a radio, 100 ms or more) delivers them after the frame.
+  pose_wait_s: 0.5
   # Metres, 0..10: large patches of pixels with no depth at all (open space beyond the
   # camera's reach, mostly sky) prove this much space along their rays empty. Without it the
   # space at the vehicle's own altitude ahead is never seen in open country. A black,
@@ -250,6 +257,12 @@ safety:
   camera_frozen_s: 0.3
   # Seconds without a LOCAL_POSITION_NED, 0.05..5; keep it above 1/link.pose_rate_hz.
   pose_timeout_s: 0.5
+  # Metres: a step of the position estimate that the reported velocity does not explain (a
+  # GPS glitch, an EKF reset), 0..20; 0 turns the check off. The vehicle holds and the map
+  # is cleared, since what it holds was mapped in the old frame.
+  pose_jump_m: 1.0
+  # Seconds held after a pose jump while the map is rebuilt, 0.1..10.
+  pose_settle_s: 1.0
   # Seconds without a new map for the planner, 0.1..10; keep it above 1/map.snapshot_rate_hz.
   map_timeout_s: 1.0
   # Seconds without an answer from the planner process before it is restarted, 0.2..30.

@@ -38,6 +38,7 @@ from avoidd.safety.health import (
     health_limits,
     planner_expected,
 )
+from avoidd.safety.pose_jump import PoseJumpDetector
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +78,7 @@ def sequencer_settings(config: Config) -> SequencerSettings:
         mode=g.mode,
         yaw_rate_deg_s=g.yaw_rate_deg_s,
         max_lead_m=g.max_lead_m,
+        latency_budget_m=g.latency_budget_m,
         thesis_accept_m=g.thesis_accept_m,
         retry_s=config.planning.retry_s,
     )
@@ -105,6 +107,9 @@ class Companion:
         self.last_tick_s: float | None = None
         self.poses = poses
         self._last_pose_ms: int | None = None
+        self.pose_jumps = PoseJumpDetector(config.safety.pose_jump_m,
+                                           max_gap_s=config.safety.pose_timeout_s)
+        self._pose_jump_t_s: float | None = None
         self.health_limits = health_limits(config)
         self._camera_expected = camera_expected(config)
         self._planner_expected = planner_expected(config)
@@ -123,25 +128,30 @@ class Companion:
     def receive(self, data: bytes, now: float) -> None:
         self.session.receive(data, now)
         self._handle_events(now)
-        if self.poses is not None:
-            self._feed_pose(now)
+        self._new_pose(now)
 
-    def _feed_pose(self, now: float) -> None:
-        """Each new LOCAL_POSITION_NED, with the latest attitude, stamped on our clock via
-        TIMESYNC: that stamp is what camera frames are matched against."""
+    def _new_pose(self, now: float) -> None:
+        """Each new LOCAL_POSITION_NED is checked for a jump of the estimate, then goes with
+        the latest attitude to perception, stamped on our clock via TIMESYNC (the stamp camera
+        frames are matched against) and with the jump count, so the map restarts after one."""
         state = self.session.state
-        if state.position is None or state.attitude is None:
+        if state.position is None:
             return
         pos = state.position.value
         if pos.time_boot_ms == self._last_pose_ms:
             return
         self._last_pose_ms = pos.time_boot_ms
+        if self.pose_jumps.update(pos.time_boot_ms / 1000.0, pos.ned, pos.velocity):
+            self._pose_jump_t_s = now
+            log.warning("position estimate jumped %.1f m: hold, new map",
+                        self.pose_jumps.last_jump_m)
+        if self.poses is None or state.attitude is None:
+            return
         t_s = self.session.timesync.to_local(pos.time_boot_ms)
         att = state.attitude.value
-        assert self.poses is not None
         self.poses.autopilot_offset_s = self.session.timesync.offset_s
         self.poses.write(PoseSample(now if t_s is None else t_s, pos.ned, att.roll_rad,
-                                    att.pitch_rad, att.yaw_rad))
+                                    att.pitch_rad, att.yaw_rad, self.pose_jumps.epoch))
 
     def poll(self, now: float) -> bytes:
         """Run the setpoint loop when due, or at once when planning has news (a new path
@@ -149,6 +159,7 @@ class Companion:
         if now >= self._next_tick_s or self.planning.ready(now):
             self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
             self.last_tick_s = now
+            self.sequencer.link_rtt_s = self.session.timesync.rtt_s
             self._act(self._assess(now), now)
         out = self.session.poll(now)
         self._handle_events(now)
@@ -206,6 +217,7 @@ class Companion:
             link_age_s=None if math.isinf(link) else link,
             mode_is_guided=state.mode == CopterMode.GUIDED,
             pose_age_s=None if math.isinf(pose) else pose,
+            pose_jump_age_s=age(self._pose_jump_t_s),
             camera_age_s=age(self._frame_t_s),
             camera_frozen_s=0.0 if self._frozen_since_s is None
             else max(0.0, now - self._frozen_since_s),

@@ -212,6 +212,9 @@ class GuidanceConfig(_Section):
     yaw_rate_deg_s: float = _setting(90.0, "limit on the commanded yaw rate", min=5, max=360)
     max_lead_m: float = _setting(2.0, "the position target runs at most this far ahead of "
                                  "the vehicle", min=0.2, max=10)
+    latency_budget_m: float = _setting(0.3, "on a slow link the speed is capped so the "
+                                       "vehicle flies at most this far in one TIMESYNC round "
+                                       "trip; 0 = no cap", min=0, max=5)
     thesis_accept_m: float = _setting(0.15, "thesis mode: the next path waypoint is sent "
                                       "within this distance", min=0.05, max=2)
 
@@ -290,6 +293,9 @@ class PerceptionConfig(_Section):
                                          "while near it (take-off pad)", min=0, max=1)
     pose_tolerance_s: float = _setting(0.05, "a frame with no pose this close in time is "
                                        "dropped", min=0.005, max=0.5)
+    pose_wait_s: float = _setting(0.5, "how long a frame waits for the pose at its time to "
+                                  "come over MAVLink (a slow link delays poses)", min=0.05,
+                                  max=2)
     no_return_free_m: float = _setting(3.5, "large patches of pixels with no depth prove "
                                        "this much space along them empty", min=0, max=10)
 
@@ -371,6 +377,11 @@ class SafetyConfig(_Section):
                                       max=5)
     pose_timeout_s: float = _setting(0.5, "hold when no LOCAL_POSITION_NED came for this long",
                                      min=0.05, max=5)
+    pose_jump_m: float = _setting(1.0, "a position estimate step this large that the velocity "
+                                  "does not explain (a GPS glitch) holds and resets the map; "
+                                  "0 = off", min=0, max=20)
+    pose_settle_s: float = _setting(1.0, "hold this long after a pose jump while the map is "
+                                    "rebuilt", min=0.1, max=10)
     map_timeout_s: float = _setting(1.0, "hold when the planner got no new map for this long",
                                     min=0.1, max=10)
     planner_timeout_s: float = _setting(2.0, "hold and restart the planner when it has not "

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 _WINDOW = 8
 _MAX_RTT_S = 0.5
+_RECENT = 3  # round trips that say how slow the link is now
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class TimeSync:
         self._pending: set[int] = set()
         self._fallback: float | None = None
         self._last_boot_ms: int | None = None
+        self._recent_rtt: deque[float] = deque(maxlen=_RECENT)
 
     def request(self, now: float) -> tuple[int, int]:
         """(tc1, ts1) for a TIMESYNC request sent at `now`."""
@@ -45,8 +47,11 @@ class TimeSync:
         self._pending.discard(ts1)
         sent = ts1 / 1e9
         rtt = now - sent
-        if rtt < 0 or rtt > _MAX_RTT_S:
+        if rtt < 0:
             return False
+        self._recent_rtt.append(rtt)
+        if rtt > _MAX_RTT_S:
+            return False  # too slow to place a timestamp with, but it says the link is slow
         offset = (sent + now) / 2 - tc1 / 1e9
         self._samples.append(SyncSample(offset, rtt, now))
         return True
@@ -57,11 +62,18 @@ class TimeSync:
         if self._last_boot_ms is not None and time_boot_ms + 1000 < self._last_boot_ms:
             self._samples.clear()
             self._pending.clear()
+            self._recent_rtt.clear()
             self._fallback = None
         self._last_boot_ms = time_boot_ms
         candidate = now - time_boot_ms / 1000.0
         if self._fallback is None or candidate < self._fallback:
             self._fallback = candidate
+
+    @property
+    def rtt_s(self) -> float | None:
+        """How slow the link is now: the longest of the last few round trips (one slow
+        reply counts for a few seconds; a link getting slower counts at once)."""
+        return max(self._recent_rtt) if self._recent_rtt else None
 
     @property
     def synced(self) -> bool:

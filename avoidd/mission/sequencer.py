@@ -78,6 +78,7 @@ class SequencerSettings:
     mode: str = "smooth"  # smooth | thesis
     yaw_rate_deg_s: float = 90.0
     max_lead_m: float = 2.0
+    latency_budget_m: float = 0.3  # metres flown per link round trip at most; 0 = no cap
     thesis_accept_m: float = 0.15
     retry_s: float = 1.0
 
@@ -126,6 +127,8 @@ class MissionSequencer:
         self.steps: list[Step] = []
         self.index = 0
         self.speed_m_s = settings.cruise_speed_m_s
+        self.link_rtt_s: float | None = None  # the companion's TIMESYNC round trip
+        self._slow_link_told = False
         self.last_setpoint: Setpoint | None = None
         self._frame: Frame | None = None
         self._leg: _Leg | None = None
@@ -431,7 +434,7 @@ class MissionSequencer:
         if leg.follower is None:
             self._wait_for_path(leg, here, now)
             return False
-        leg.follower.set_speed(self.speed_m_s)
+        leg.follower.set_speed(self._flight_speed())
         sp = leg.follower.step(here, dt)
         self._send(sp, now, from_path=True)
         velocity = state.position.value.velocity  # type: ignore[union-attr]
@@ -443,6 +446,19 @@ class MissionSequencer:
             else:
                 return False
         return now - leg.reached_s >= hold_s
+
+    def _flight_speed(self) -> float:
+        """The speed asked for, capped on a slow link: every pose arrives late and every
+        setpoint acts late, so the vehicle is a round trip further on than anything the
+        daemon sees or sends assumes; `latency_budget_m` bounds that distance."""
+        budget, rtt = self.settings.latency_budget_m, self.link_rtt_s
+        cap = math.inf if budget <= 0 or rtt is None or rtt <= 0 else budget / rtt
+        slow = cap < self.speed_m_s
+        if slow != self._slow_link_told:
+            self._slow_link_told = slow
+            self.port.statustext(f"slow link ({rtt:.2f} s round trip): speed {cap:.1f} m/s"
+                                 if slow else "link fast again: full speed", WARNING)
+        return min(self.speed_m_s, cap)
 
     def _wait_for_path(self, leg: _Leg, here: NED, now: float) -> None:
         self._hold(here, now, face=leg.goal)
@@ -468,7 +484,7 @@ class MissionSequencer:
             yaw = state.attitude.value.yaw_rad if state.attitude else None
             yaw = yaw if yaw is not None and math.isfinite(yaw) else None
             velocity = state.position.value.velocity  # type: ignore[union-attr]
-            limits = FollowerLimits(self.speed_m_s, self.settings.max_accel_m_s2,
+            limits = FollowerLimits(self._flight_speed(), self.settings.max_accel_m_s2,
                                     self.settings.max_lead_m, self.settings.yaw_rate_deg_s)
             leg.follower = make_follower(update.path, self.settings.mode, limits, yaw, velocity,
                                          start_near=start_near,

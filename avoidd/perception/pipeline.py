@@ -7,6 +7,7 @@ same code replays a recording to the same map every time.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,8 @@ class PerceptionStats:
     frames: int = 0
     inserted: int = 0
     dropped_no_pose: int = 0
+    superseded: int = 0  # caught up together with a newer frame, which was mapped instead
+    map_resets: int = 0  # the position estimate jumped: the map was in the old frame
     dropped_invalid: int = 0  # frames `DepthFrame.checked` would have refused
     last_invalid: str = ""  # what was wrong with the last of them
     empty: int = 0
@@ -54,11 +57,19 @@ class PerceptionPipeline:
         self.pose_tolerance_s = pose_tolerance_s
         self.poses = PoseHistory()
         self.map = LocalMap(map_settings)
+        self.epoch = 0
         self.stats = PerceptionStats()
         self.last_result: FilterResult | None = None  # the last placed frame's filter output
         self._keep_timings = keep_timings
 
     def add_pose(self, sample: PoseSample) -> None:
+        """A pose of a new epoch (the estimate jumped) starts a new map and pose history:
+        what was mapped, and frames still waiting for an older pose, are in the old frame."""
+        if sample.epoch != self.epoch:
+            self.epoch = sample.epoch
+            self.poses = PoseHistory()
+            self.map = LocalMap(self.map.settings)
+            self.stats.map_resets += 1
         self.poses.add(sample.t_s, Pose.from_euler(sample.position_ned, sample.roll_rad,
                                                    sample.pitch_rad, sample.yaw_rad))
 
@@ -101,24 +112,37 @@ class PerceptionPipeline:
         return outcome
 
 
-class PendingFrame:
-    """The newest frame, held until the pose stream has caught up with its timestamp: the
-    rule the live worker and the replay share, so both place frames alike."""
+class PendingFrames:
+    """Frames held until the pose stream has caught up with their timestamps: the rule the
+    live worker and the replay share, so both place frames alike.
 
-    def __init__(self, pipeline: PerceptionPipeline, tolerance_s: float) -> None:
+    Poses come over the MAVLink link and frames do not, so on a slow link (a telemetry radio,
+    a loaded serial port) every frame is older than the newest pose when it is read. Frames
+    wait up to `max_wait_s` for theirs, in order; when the poses catch up with several at
+    once, only the newest of those is mapped (the older ones show nothing it does not, and
+    mapping them all would put the map further behind). A frame that waited too long is
+    placed with what there is, which is usually no pose: counted, not guessed.
+    """
+
+    def __init__(self, pipeline: PerceptionPipeline, max_wait_s: float) -> None:
         self.pipeline = pipeline
-        self.tolerance_s = tolerance_s
-        self.frame: DepthFrame | None = None
+        self.max_wait_s = max_wait_s
+        self.frames: deque[DepthFrame] = deque()
 
     def offer(self, frame: DepthFrame | None, now: float) -> None:
         if frame is not None:
-            if self.frame is not None:
-                self.pipeline.process(self.frame)  # superseded: place it with what we have
-            self.frame = frame
-        if self.frame is None:
-            return
+            self.frames.append(frame)
         newest = self.pipeline.poses.newest_s
-        caught_up = newest is not None and newest >= self.frame.t_s
-        if caught_up or now - self.frame.t_s > 3 * self.tolerance_s:
-            self.pipeline.process(self.frame)
-            self.frame = None
+        caught_up: DepthFrame | None = None
+        while self.frames:
+            first = self.frames[0]
+            if newest is not None and newest >= first.t_s:
+                if caught_up is not None:
+                    self.pipeline.stats.superseded += 1
+                caught_up = self.frames.popleft()
+            elif now - first.t_s > self.max_wait_s:
+                self.pipeline.process(self.frames.popleft())
+            else:
+                break
+        if caught_up is not None:
+            self.pipeline.process(caught_up)

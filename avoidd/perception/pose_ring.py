@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FIELDS = 7  # t_s (our clock), north, east, down (m), roll, pitch, yaw (rad)
+FIELDS = 8  # t_s (our clock), north, east, down (m), roll, pitch, yaw (rad), epoch
 DEFAULT_SLOTS = 512  # ~17 s of poses at 30 Hz
 
 
@@ -24,6 +24,7 @@ class PoseSample:
     roll_rad: float
     pitch_rad: float
     yaw_rad: float
+    epoch: int = 0  # one more after each jump of the estimate (avoidd.safety.pose_jump)
 
 
 class PoseRing:
@@ -64,7 +65,7 @@ class PoseRing:
     def write(self, sample: PoseSample) -> None:
         n = self._count.value
         self._array()[n % self.slots] = (sample.t_s, *sample.position_ned, sample.roll_rad,
-                                         sample.pitch_rad, sample.yaw_rad)
+                                         sample.pitch_rad, sample.yaw_rad, sample.epoch)
         self._count.value = n + 1
 
     def read_new(self) -> list[PoseSample]:
@@ -79,4 +80,5 @@ class PoseRing:
             start += overwritten
         self.lost += start - self._read
         self._read = end
-        return [PoseSample(r[0], (r[1], r[2], r[3]), r[4], r[5], r[6]) for r in rows]
+        return [PoseSample(r[0], (r[1], r[2], r[3]), r[4], r[5], r[6], int(r[7]))
+                for r in rows]

@@ -22,7 +22,7 @@ from avoidd.companion import Companion
 from avoidd.config import Config, ConfigError, default_config, load_config
 from avoidd.mapping.snapshot import MapSnapshot
 from avoidd.mavlink.timesync import TimeSync
-from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline, PerceptionStats
+from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.sensing.frame import FrameError
@@ -86,7 +86,7 @@ def replay_recording(folder: Path, config: Config) -> ReplayResult:
     pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
                                   mount(config.camera), config.perception.pose_tolerance_s,
                                   keep_timings=True)
-    pending = PendingFrame(pipeline, config.perception.pose_tolerance_s)
+    pending = PendingFrames(pipeline, config.perception.pose_wait_s)
     poses = _PoseList()
     companion: Companion | None = None
     next_chunk = 0

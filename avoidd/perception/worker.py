@@ -29,7 +29,7 @@ from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.mapping.snapshot import MapExport, MapSnapshot
 from avoidd.perception.backstop import ObstacleSectors, SectorStream
-from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline, PerceptionStats
+from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.perception.sources import make_source
@@ -79,7 +79,7 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
         source.open()
     period = 1.0 / map_report_rate_hz(config)
     next_report = clock.now()
-    pending = PendingFrame(pipeline, config.perception.pose_tolerance_s)
+    pending = PendingFrames(pipeline, config.perception.pose_wait_s)
     backstop = SectorStream.from_config(config, pipeline.mount) if sectors is not None else None
     recorder = _open_recorder(record_dir) if source is not None else None
     freeze = FrameFreezeDetector()

@@ -10,7 +10,8 @@ The ladder, worst rung wins:
 - STOP_STREAMING: no autopilot HEARTBEAT for `link_timeout_s`, or the link came back after a
   loss and the vehicle is not in GUIDED. Send nothing to fly with: the autopilot's own
   failsafe, or the pilot, has the vehicle.
-- HOLD: pose, camera (lost or frozen), map or planner stale. Brake to a hold and keep streaming
+- HOLD: pose stale or jumped (avoidd.safety.pose_jump), camera lost or frozen, map or
+  planner stale. Brake to a hold and keep streaming
   the hold target. The pose may be the stale input, so the hold must not be a position taken
   from it: a zero-velocity target or BRAKE mode (`HealthLimits.hold_kind`).
 - OK: fly.
@@ -70,6 +71,7 @@ class Reason(Enum):
     NO_LINK = "no autopilot heartbeat"
     AWAITING_GUIDED = "link back, not in GUIDED"
     POSE = "pose stale"
+    POSE_JUMPED = "pose jumped"
     CAMERA_LOST = "camera lost"
     CAMERA_FROZEN = "camera frozen"
     MAP = "map stale"
@@ -138,6 +140,7 @@ class HealthInputs:
     planner_alive: bool  # False once the planner process has exited
     camera_expected: bool  # False: no camera, or a planner that ignores the map
     planner_expected: bool  # False: no planner process (straight_line plans inline)
+    pose_jump_age_s: float | None = None  # since the position estimate last jumped; None: never
     flying_mission: bool = False  # the sequencer is streaming a mission (ACTIVE vs STANDBY)
     awaiting_guided: bool = False  # the previous Health.awaiting_guided
 
@@ -152,11 +155,12 @@ class HealthLimits:
     map_timeout_s: float = 1.0
     planner_timeout_s: float = 2.0
     link_timeout_s: float = 2.0
+    pose_settle_s: float = 1.0  # hold this long after a pose jump, while the map rebuilds
     hold_kind: str = "position"  # position: zero-velocity target in GUIDED; brake: BRAKE mode
 
     def __post_init__(self) -> None:
         for name in ("camera_timeout_s", "pose_timeout_s", "map_timeout_s",
-                     "planner_timeout_s", "link_timeout_s"):
+                     "planner_timeout_s", "link_timeout_s", "pose_settle_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if not self.camera_frozen_s >= 0:
@@ -231,6 +235,9 @@ def assess(inputs: HealthInputs, limits: HealthLimits) -> Health:
 
     if _stale(inputs.pose_age_s, limits.pose_timeout_s):
         found.append(Problem(Reason.POSE, inputs.pose_age_s))
+    jump = inputs.pose_jump_age_s
+    if jump is not None and not jump >= limits.pose_settle_s:
+        found.append(Problem(Reason.POSE_JUMPED, jump))
     if inputs.camera_expected:
         if _stale(inputs.camera_age_s, limits.camera_timeout_s):
             found.append(Problem(Reason.CAMERA_LOST, inputs.camera_age_s))
@@ -300,4 +307,5 @@ def health_limits(config: Config) -> HealthLimits:
     return HealthLimits(camera_timeout_s=s.camera_timeout_s, camera_frozen_s=s.camera_frozen_s,
                         pose_timeout_s=s.pose_timeout_s, map_timeout_s=s.map_timeout_s,
                         planner_timeout_s=s.planner_timeout_s,
-                        link_timeout_s=config.link.heartbeat_timeout_s, hold_kind=s.hold_kind)
+                        link_timeout_s=config.link.heartbeat_timeout_s,
+                        pose_settle_s=s.pose_settle_s, hold_kind=s.hold_kind)

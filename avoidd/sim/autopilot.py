@@ -225,6 +225,10 @@ class Autopilot:
             af.step(dt, None, 0.0, wind)
             self.estimator.update(t, af.pos_ned, af.vel_ned)
             return
+        reset = self.estimator.take_reset()
+        if reset is not None:
+            self.controller.shift(reset)
+            self.behaviour.shift(reset)
         target, yaw_target = self.behaviour.step(self, t, dt)
         if target is None:
             self.controller.reset(self.est_pos, self.est_vel)

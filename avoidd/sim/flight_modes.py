@@ -52,6 +52,10 @@ class Behaviour:
             return None, HOLD_YAW
         return hold_at(self._hold), HOLD_YAW
 
+    def shift(self, step_ned: np.ndarray) -> None:
+        """The estimate jumped by `step_ned` (an EKF reset): targets in it move with it."""
+        self._hold = self._hold + step_ned
+
     def landed_state(self, ap: Autopilot) -> int:
         return LANDED if ap.on_ground else IN_AIR
 

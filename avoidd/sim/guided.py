@@ -58,6 +58,10 @@ class Guided(Behaviour):
         self._acc = np.zeros(3)
         self.submode = Submode.TAKEOFF
 
+    def shift(self, step_ned: np.ndarray) -> None:
+        super().shift(step_ned)
+        self._pos = self._pos + step_ned
+
     def set_yaw(self, target: YawTarget) -> None:
         self._yaw = target
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from avoidd.config import Config
 from avoidd.geometry import Pose
 from avoidd.perception.backstop import ObstacleSectors, SectorStream
-from avoidd.perception.pipeline import PendingFrame, PerceptionPipeline
+from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.planning.from_config import map_report_rate_hz
@@ -68,7 +68,7 @@ class OnboardPerception:
         self.pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
                                            self.mount, config.perception.pose_tolerance_s)
         self.poses = PipelinePoses(self.pipeline)
-        self.pending = PendingFrame(self.pipeline, config.perception.pose_tolerance_s)
+        self.pending = PendingFrames(self.pipeline, config.perception.pose_wait_s)
         self.backstop = SectorStream.from_config(config, self.mount)
         self.sectors: ObstacleSectors | None = None
         self._polled: ObstacleSectors | None = None

@@ -72,6 +72,11 @@ class PositionController:
         self.ref_acc = np.zeros(3)
         self._vel_integral = np.zeros(3)
 
+    def shift(self, step_ned: np.ndarray) -> None:
+        """The estimate jumped by `step_ned` (an EKF reset): move the reference with it, so
+        the vehicle is not flown to undo a jump it never made."""
+        self.ref_pos = self.ref_pos + step_ned
+
     def stopping_point(self) -> np.ndarray:
         """Where the reference comes to rest if it brakes now (hold point for LOITER/BRAKE)."""
         brake = BRAKE_ACCEL_FRACTION * self.limits.accel_m_s2

@@ -1,6 +1,7 @@
 """The failsafe ladder in flight (avoidd.safety.health acting through the companion): a
-frozen or lost camera brakes the vehicle to a hold within 0.5 s, a lost link stops the
-stream and resumes only in GUIDED, and a daemon that dies leaves a vehicle that stops.
+frozen or lost camera brakes the vehicle to a hold within 0.5 s, so does a jump of the
+position estimate (which also starts a new map), a lost link stops the stream and resumes
+only in GUIDED, and a daemon that dies leaves a vehicle that stops.
 Flown in memory on the simulated clock; judged on the simulated vehicle's true state."""
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from test_avoidance_events import _items, _world
 
@@ -69,6 +71,34 @@ def test_a_camera_fault_brakes_to_a_hold_within_half_a_second(tmp_path, fault, r
     f.onboard.fault = None
     f.fly_to_end(120)
     assert any("healthy again" in t for t in f.texts())
+    assert f.misses()[-1] < 0.5
+    assert clearance(f.sim.track, f.world, airframe_half_m(default_config())).min_m > 0.0
+
+
+def test_a_gps_jump_holds_starts_a_new_map_and_the_mission_goes_on(tmp_path):
+    """The estimate jumps 2 m east, toward the box, for 3 s and then back. Flying on would
+    steer the vehicle 2 m west to follow a path planned in the old frame; it must hold
+    instead, without moving off its track, and fly on when the jump has settled (on the
+    jumped estimate: nothing tells which fix is the true one, and the new map is made in
+    the frame the vehicle now flies in)."""
+    f = _cruising(tmp_path, options=README_AUTOPILOT)
+    estimator = f.sim.autopilot.estimator
+    t0 = f.harness.now
+    estimator.glitch_ned = np.array([0.0, 2.0, 0.0])
+    assert f.harness.run_until(lambda: _guided(f).submode is Submode.VELOCITY, 2.0)
+    assert f.harness.now - t0 <= HOLD_WITHIN_S
+    assert any("pose jumped" in t for t in f.texts()), f.texts()
+    assert f.onboard.pipeline.stats.map_resets == 1
+    settle_s = f.companion.config.safety.pose_settle_s
+    assert f.harness.run_until(lambda: f.companion.health.ok, settle_s + 0.5)
+    assert f.harness.now - t0 >= settle_s
+    held = np.array([s.east_m for s in f.sim.track if s.t_s >= t0])
+    assert np.abs(held).max() < 0.2, "flown off the track to undo the jump"
+    f.harness.run_for(3.0 - (f.harness.now - t0))
+    estimator.glitch_ned = np.zeros(3)
+    f.fly_to_end(120)
+    assert f.onboard.pipeline.stats.map_resets == 2
+    assert f.companion.pose_jumps.epoch == 2
     assert f.misses()[-1] < 0.5
     assert clearance(f.sim.track, f.world, airframe_half_m(default_config())).min_m > 0.0
 

@@ -42,3 +42,25 @@ def test_an_autopilot_reboot_voids_the_old_offset():
     ts.observe(time_boot_ms=2_000, now=200.0)  # rebooted at our t = 198 s
     assert not ts.synced
     assert ts.offset_s == pytest.approx(198.0)
+
+
+def _round_trip(ts: TimeSync, sent: float, rtt: float) -> bool:
+    _, ts1 = ts.request(now=sent)
+    return ts.on_reply(int((sent + rtt / 2) * 1e9), ts1, now=sent + rtt)
+
+
+def test_rtt_is_the_longest_of_the_last_three_round_trips():
+    ts = TimeSync()
+    assert ts.rtt_s is None
+    for i, rtt in enumerate((0.01, 0.4, 0.02, 0.03)):
+        _round_trip(ts, 10.0 + i, rtt)
+    assert ts.rtt_s == pytest.approx(0.4)  # one slow reply counts for three
+    _round_trip(ts, 20.0, 0.02)
+    assert ts.rtt_s == pytest.approx(0.03)
+
+
+def test_a_reply_too_slow_to_sync_with_still_says_the_link_is_slow():
+    ts = TimeSync()
+    assert not _round_trip(ts, 10.0, 0.9)
+    assert not ts.synced
+    assert ts.rtt_s == pytest.approx(0.9)

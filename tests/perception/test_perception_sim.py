@@ -8,6 +8,8 @@ from perception_rig import FRAME_S, Rig, world_from_yaml
 
 from avoidd.geometry import camera_mount
 from avoidd.mapping.occupancy import Occupancy
+from avoidd.perception.pose_ring import PoseSample
+from avoidd.sensing.frame import DepthFrame
 
 WALL = """
 name: wall
@@ -116,8 +118,6 @@ def test_all_zero_and_all_max_frames_are_counted_not_fatal(tmp_path, value):
 def test_a_frame_with_no_pose_is_dropped_and_counted(tmp_path):
     rig = Rig(world_from_yaml(WALL, tmp_path))
     _hover(rig, frames=3)
-    from avoidd.sensing.frame import DepthFrame
-
     stale = DepthFrame.checked(np.zeros((480, 640), np.uint16), rig.intrinsics, 60.0, 99)
     assert rig.pipeline.process(stale).status == "no_pose"
     assert rig.pipeline.stats.dropped_no_pose == 1
@@ -132,3 +132,16 @@ def test_open_space_beyond_the_obstacle_range_is_seen_free_not_occupied(tmp_path
     for north in np.arange(0.6, 4.6, 0.4):
         assert m.state_at(np.array([north, 0.0, -1.5])) == Occupancy.FREE, north
     assert m.state_at(np.array([5.6, 0.0, -1.5])) == Occupancy.UNKNOWN  # past map range
+
+
+def test_a_pose_of_a_new_epoch_starts_a_new_map(tmp_path):
+    """After a jump of the estimate, what was mapped is in the old frame: it goes, and a
+    frame older than the jump finds no pose to be placed with."""
+    rig = Rig(world_from_yaml(WALL, tmp_path), noise=False)
+    assert rig.frame(1.0, HOVER).status == "inserted"
+    assert len(rig.pipeline.map.occupied_centres()) > 0
+    rig.pipeline.add_pose(PoseSample(1.2, (0.0, 2.0, -1.5), 0.0, 0.0, 0.0, epoch=1))
+    assert len(rig.pipeline.map.occupied_centres()) == 0
+    assert rig.pipeline.stats.map_resets == 1
+    stale = DepthFrame.checked(np.zeros((480, 640), np.uint16), rig.intrinsics, 1.1, 99)
+    assert rig.pipeline.process(stale).status == "no_pose"

@@ -44,3 +44,9 @@ def test_shared_with_a_spawned_process():
     proc.join(10)
     assert proc.exitcode == 0
 
+
+
+def test_the_jump_epoch_goes_through():
+    ring = PoseRing(slots=8)
+    ring.write(PoseSample(1.0, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, epoch=3))
+    assert [s.epoch for s in ring.read_new()] == [3]

@@ -78,6 +78,16 @@ ROWS: list[tuple[str, dict[str, Any], Action, tuple[str, ...], bool, int]] = [
     ("pose past limit", dict(pose_age_s=0.51), HOLD, ("pose stale 0.51 s",), False, CRITICAL),
     ("pose never", dict(pose_age_s=None, flying_mission=False), HOLD, ("no pose yet",), False,
      BOOT),
+    # pose jump: hold until it has settled
+    ("pose jumped just now", dict(pose_jump_age_s=0.0), HOLD, ("pose jumped 0.00 s",), False,
+     CRITICAL),
+    ("pose jump settling", dict(pose_jump_age_s=0.99), HOLD, ("pose jumped 0.99 s",), False,
+     CRITICAL),
+    ("pose jump settled", dict(pose_jump_age_s=1.0), OK, (), False, ACTIVE),
+    ("pose jump NaN holds", dict(pose_jump_age_s=math.nan), HOLD, ("pose jumped >9999 s",),
+     False, CRITICAL),
+    ("pose jump with no camera expected", dict(camera_expected=False, pose_jump_age_s=0.5),
+     HOLD, ("pose jumped 0.50 s",), False, CRITICAL),
     # map
     ("map at limit", dict(map_age_s=1.0), OK, (), False, ACTIVE),
     ("map past limit", dict(map_age_s=1.01), HOLD, ("map stale 1.01 s",), False, CRITICAL),

@@ -112,3 +112,22 @@ def test_options_are_validated_naming_the_field() -> None:
             assert err.field == field and field in str(err)
         else:
             raise AssertionError(f"{field}={value} accepted")
+
+
+def test_a_gps_jump_moves_the_estimate_and_not_the_vehicle() -> None:
+    """As ArduPilot's position controller on an EKF reset: its targets move with the jump,
+    so a vehicle holding a position target is not flown 2 m to undo it."""
+    world = World(ekf_ready_s=0.5)
+    gcs = world.link()
+    world.flying_guided(gcs, 10.0)
+    gcs.setpoint(POSITION_ONLY, pos=(0.0, 0.0, -10.0))
+    world.run(3.0)
+    world.vehicle.autopilot.estimator.glitch_ned = np.array([0.0, 2.0, 0.0])
+    reported, truth = _hover(world, gcs, 5.0)
+    assert np.abs(truth[:, :2]).max() < 0.05  # the vehicle stayed put
+    assert abs(reported[-1][1] - 2.0) < 0.05  # the estimate jumped
+    # Streaming the old frame's target again is what moves it: 2 m the other way.
+    gcs.setpoint(POSITION_ONLY, pos=(0.0, 0.0, -10.0))
+    world.run(8.0)
+    truth = world.vehicle.track[-1]
+    assert abs(truth.east_m + 2.0) < 0.1, truth
