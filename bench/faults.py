@@ -69,6 +69,7 @@ from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.route import mission_route  # noqa: E402
 from avoidd.sim.scenario import Scenario, load_scenario, scenario_config  # noqa: E402
 from avoidd.sim.scenario_plot import format_table  # noqa: E402
+from bench._workers import one_process_per_core  # noqa: E402
 
 GUID_TIMEOUT_S = 0.5  # as the README asks integrators to set it
 CRUISE_M_S = 2.0  # faults start when the vehicle first flies faster than this
@@ -533,11 +534,6 @@ def _run(job: tuple[str, int]) -> Run:
     return fly(BY_NAME[name], seed)
 
 
-def _one_process_per_core() -> None:
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(name, "1")
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -556,7 +552,7 @@ def main() -> int:
         parser.error(f"--faults: unknown {', '.join(unknown)}; known: {', '.join(BY_NAME)}")
     if args.seed < 0:
         parser.error("--seed must be >= 0")
-    _one_process_per_core()
+    one_process_per_core()
     jobs = max(1, args.jobs or os.cpu_count() or 1)
     print(f"fault suite: {len(names)} faults, seed {args.seed}, GUID_TIMEOUT "
           f"{GUID_TIMEOUT_S} s (as the README asks), modelled planner compute", flush=True)

@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from avoidd.config import Config, load_config  # noqa: E402
 from avoidd.sim.scenario import WORLDS, RunResult, Scenario, median, p95, run_scenario  # noqa: E402
 from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
+from bench._workers import one_process_per_core  # noqa: E402
 
 COLUMNS = [
     ("world", "world", "s"), ("seed", "seed", "d"), ("mode", "mode", "s"),
@@ -66,11 +67,6 @@ def _run(job: tuple[Scenario, str | None, str, Config | None]) -> RunResult:
     return result
 
 
-def _one_process_per_core() -> None:
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(name, "1")
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -92,7 +88,7 @@ def main() -> int:
                         help="a config.yaml to fly instead of the shipped defaults (the "
                              "suite still sets the camera mode and guidance.mode)")
     args = parser.parse_args()
-    _one_process_per_core()
+    one_process_per_core()
     seeds = 1 if args.quick else args.seeds
     worlds = [w for w in args.worlds.split(",") if w]
     modes = [m for m in args.modes.split(",") if m]

@@ -6,6 +6,7 @@ then GUIDED again, and re-uploads the mission with a waypoint moved.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -16,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import pytest
@@ -140,9 +142,29 @@ def _wait_track(path: Path, done, timeout_s: float, what: str) -> list[TrackSamp
     raise AssertionError(f"timed out waiting for {what}")
 
 
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("e2e")
+@dataclasses.dataclass
+class Loopback:
+    """The processes of one flight over loopback UDP, for a test to drive and to add to."""
+
+    track_path: Path
+    run: list[str]  # the daemon's command line, for a test that starts it again
+    status: StatusListener
+    daemon: Process
+    gcs: Process
+    procs: list[Process]
+
+    def start(self, name: str, argv: list[str]) -> Process:
+        """Starts a process that is stopped with the others when the flight ends."""
+        process = Process(name, argv)
+        self.procs.append(process)
+        return process
+
+
+@contextlib.contextmanager
+def armed_in_guided(tmp: Path, sim_args: Sequence[str] = ()) -> Iterator[Loopback]:
+    """`avoidd sim` (with `sim_args`), `avoidd run` and MAVProxy, the demo mission uploaded,
+    GUIDED selected and the vehicle armed: where every flight over loopback begins. Stops
+    them all on leaving, however the test ends."""
     daemon_port, gcs_port = free_port(), free_port()
     track_path = tmp / "track.jsonl"
     config = tmp / "config.yaml"
@@ -151,21 +173,17 @@ def flight(tmp_path_factory):
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
                       "mission:\n  refresh_interval_s: 1.0\n"
                       "camera:\n  source: none\nplanning:\n  planner: straight_line\n")
-    items = read_wpl(DEMO)
-    moved = list(items)
-    moved[6] = dataclasses.replace(items[6], x=items[6].x - 270)  # 3 m further south
-    moved_file = tmp / "moved.waypoints"
-    write_wpl(moved_file, moved)
+    run = [str(BIN / "avoidd"), "run", "--config", str(config)]
     procs: list[Process] = []
+    status = StatusListener()
     try:
-        sim = Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
-                                     "--udp-out", f"127.0.0.1:{daemon_port}",
-                                     "--udp-out", f"127.0.0.1:{gcs_port}",
-                                     "--ekf-ready-s", "2", "--track", str(track_path)])
-        procs.append(sim)
-        daemon = Process("avoidd run", [str(BIN / "avoidd"), "run", "--config", str(config)])
+        procs.append(Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
+                                            "--udp-out", f"127.0.0.1:{daemon_port}",
+                                            "--udp-out", f"127.0.0.1:{gcs_port}",
+                                            "--ekf-ready-s", "2", "--track", str(track_path),
+                                            *sim_args]))
+        daemon = Process("avoidd run", run)
         procs.append(daemon)
-        status = StatusListener()
         gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
                                    f"--out=udpout:127.0.0.1:{status.port}",
                                    "--no-state", "--nowait"], stdin=True, cwd=tmp)
@@ -181,24 +199,37 @@ def flight(tmp_path_factory):
             assert time.monotonic() < end, "never armed"
             gcs.send("arm throttle")
             time.sleep(1.0)
-        status.wait_for("avoidd: item 3 reached", 90)
-        gcs.send("mode loiter")
-        track = _wait_track(track_path, lambda t: t[-1].mode == CopterMode.LOITER, 5, "LOITER")
-        switched = next(s.t_s for s in track if s.mode == CopterMode.LOITER)
-        time.sleep(3.0)
-        paused = _track(track_path)
-        gcs.send("mode guided")
-        status.wait_for("avoidd: mission resumed", 10)
-        gcs.send(f"wp load {moved_file}")
-        status.wait_for("avoidd: mission changed", 30)
-        _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 120, "landing")
-        time.sleep(0.5)
-        yield {"track": _track(track_path), "items": items, "moved": moved,
-               "switched": switched, "paused": paused, "status": status}
+        yield Loopback(track_path, run, status, daemon, gcs, procs)
     finally:
         for p in reversed(procs):
             p.stop()
         status.close()
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("e2e")
+    items = read_wpl(DEMO)
+    moved = list(items)
+    moved[6] = dataclasses.replace(items[6], x=items[6].x - 270)  # 3 m further south
+    moved_file = tmp / "moved.waypoints"
+    write_wpl(moved_file, moved)
+    with armed_in_guided(tmp) as rig:
+        rig.status.wait_for("avoidd: item 3 reached", 90)
+        rig.gcs.send("mode loiter")
+        track = _wait_track(rig.track_path, lambda t: t[-1].mode == CopterMode.LOITER, 5,
+                            "LOITER")
+        switched = next(s.t_s for s in track if s.mode == CopterMode.LOITER)
+        time.sleep(3.0)
+        paused = _track(rig.track_path)
+        rig.gcs.send("mode guided")
+        rig.status.wait_for("avoidd: mission resumed", 10)
+        rig.gcs.send(f"wp load {moved_file}")
+        rig.status.wait_for("avoidd: mission changed", 30)
+        _wait_track(rig.track_path, lambda t: t[-1].landed and not t[-1].armed, 120, "landing")
+        time.sleep(0.5)
+        yield {"track": _track(rig.track_path), "items": items, "moved": moved,
+               "switched": switched, "paused": paused, "status": rig.status}
 
 
 def test_passes_every_waypoint_in_order_and_lands_at_the_last_item(flight):

@@ -9,12 +9,11 @@ import math
 import time
 
 import pytest
-from test_e2e_udp import BIN, DEMO, MAVPROXY, Process, StatusListener, _track, _wait_track
+from test_e2e_udp import MAVPROXY, _track, _wait_track, armed_in_guided
 
 from avoidd.config import default_config
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.options import SimOptions
-from avoidd.sim.ports import free_port
 from avoidd.sim.position_control import BRAKE_ACCEL_FRACTION
 
 pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
@@ -27,38 +26,10 @@ def _speed(sample) -> float:
 
 
 def test_kill_9_mid_mission_stops_the_vehicle_and_a_restart_waits_for_guided(tmp_path):
-    daemon_port, gcs_port = free_port(), free_port()
-    track_path = tmp_path / "track.jsonl"
-    config = tmp_path / "config.yaml"
-    config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
-                      "mission:\n  refresh_interval_s: 1.0\n"
-                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n")
-    run = [str(BIN / "avoidd"), "run", "--config", str(config)]
-    procs: list[Process] = []
-    status = StatusListener()
-    try:
-        procs.append(Process("avoidd sim", [
-            str(BIN / "avoidd"), "sim", "--tcp-port", "0", "--ekf-ready-s", "2",
-            "--guid-timeout-s", str(GUID_TIMEOUT_S), "--udp-out", f"127.0.0.1:{daemon_port}",
-            "--udp-out", f"127.0.0.1:{gcs_port}", "--track", str(track_path)]))
-        daemon = Process("avoidd run", run)
-        procs.append(daemon)
-        gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
-                                   f"--out=udpout:127.0.0.1:{status.port}",
-                                   "--no-state", "--nowait"], stdin=True, cwd=tmp_path)
-        procs.append(gcs)
-        gcs.wait_for("online system 1", 30)
-        gcs.send(f"wp load {DEMO}")
-        status.wait_for("avoidd: mission loaded", 30)
-        gcs.send("mode guided")
-        _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
-        end = time.monotonic() + 30
-        while not _track(track_path)[-1].armed:
-            assert time.monotonic() < end, "never armed"
-            gcs.send("arm throttle")
-            time.sleep(1.0)
+    with armed_in_guided(tmp_path, ["--guid-timeout-s", str(GUID_TIMEOUT_S)]) as rig:
+        track_path, gcs = rig.track_path, rig.gcs
         cruising = _wait_track(track_path, lambda t: _speed(t[-1]) > 2.0, 60, "cruise")
-        daemon.proc.kill()  # SIGKILL: no final setpoint, no goodbye
+        rig.daemon.proc.kill()  # SIGKILL: no final setpoint, no goodbye
         at_kill = cruising[-1]
         v = _speed(at_kill)
         time.sleep(6.0)
@@ -74,9 +45,8 @@ def test_kill_9_mid_mission_stops_the_vehicle_and_a_restart_waits_for_guided(tmp
                  + default_config().guidance.max_lead_m)
         assert furthest <= bound, (furthest, bound, v)
         # systemd's restart: a new daemon under a vehicle flying in GUIDED.
-        again = Process("avoidd run again", run)
-        procs.append(again)
-        status.wait_for("select GUIDED again", 30)
+        rig.start("avoidd run again", rig.run)
+        rig.status.wait_for("select GUIDED again", 30)
         held = _track(track_path)[-1]
         time.sleep(3.0)
         still = _track(track_path)[-1]
@@ -85,11 +55,7 @@ def test_kill_9_mid_mission_stops_the_vehicle_and_a_restart_waits_for_guided(tmp
         gcs.send("mode loiter")
         _wait_track(track_path, lambda t: t[-1].mode == CopterMode.LOITER, 10, "LOITER")
         gcs.send("mode guided")
-        status.wait_for("avoidd: mission", 10)
+        rig.status.wait_for("avoidd: mission", 10)
         _wait_track(track_path, lambda t: t[-1].setpoints_received > still.setpoints_received,
                     10, "setpoints after GUIDED")
         _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 120, "landing")
-    finally:
-        for p in reversed(procs):
-            p.stop()
-        status.close()

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mission_frame import FRAME, HOME, ORIGIN, REL, item_at
 
-from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.setpoints import Setpoint
@@ -30,7 +30,6 @@ from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
 from avoidd.mission.steps import (
     MAX_ALTITUDE_M,
     ChangeSpeed,
-    Frame,
     Land,
     ReturnToLaunch,
     Skip,
@@ -46,15 +45,11 @@ from avoidd.planning.replanner import PathUpdate, PlanFailed, Update
 FAST = settings(max_examples=150, deadline=None)
 SLOW = settings(max_examples=100, deadline=None)
 
-ORIGIN = GeoPoint(45.0, 7.6, 240.0)
-HOME = ned_to_geo(ORIGIN, 3.0, -2.0, -1.0)  # 1 m above the EKF origin
-FRAME = Frame(ORIGIN, HOME)
 HOME_DOWN = ORIGIN.alt_m - HOME.alt_m
 
 WP, TAKEOFF, LAND, RTL, SPEED = (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF,
                                  mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                                  mavlink.MAV_CMD_DO_CHANGE_SPEED)
-REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 FRAMES = st.one_of(st.sampled_from(sorted(GLOBAL_FRAMES | {mavlink.MAV_FRAME_LOCAL_NED,
                                                            mavlink.MAV_FRAME_MISSION})),
                    st.integers(0, 255))
@@ -377,9 +372,7 @@ def missions(draw: st.DrawFn) -> list[MissionItem]:
     for _ in range(draw(st.integers(0, 8))):
         if draw(st.integers(0, 2)):
             n, e, alt, hold = draw(near)
-            geo = ned_to_geo(ORIGIN, n, e, 0.0)
-            out.append(MissionItem(len(out), REL, WP, param1=hold, x=round(geo.lat_deg * 1e7),
-                                   y=round(geo.lon_deg * 1e7), z=alt))
+            out.append(item_at(n, e, alt, seq=len(out), param1=hold))
         else:
             out.append(draw(items(seq=len(out))))
     return out
@@ -489,10 +482,7 @@ def test_absolute_takeoff_below_home_is_skipped() -> None:
 @pytest.mark.parametrize("command", [WP, TAKEOFF])
 def test_absurd_altitude_is_skipped(command: int) -> None:
     """A float32 altitude of 3.4e38 m went to the planner and into MAV_CMD_NAV_TAKEOFF."""
-    geo = ned_to_geo(ORIGIN, 5.0, 5.0, 0.0)
-    item = MissionItem(2, REL, command, x=round(geo.lat_deg * 1e7), y=round(geo.lon_deg * 1e7),
-                       z=FLOAT32_MAX)
-    step = to_step(item, FRAME)
+    step = to_step(item_at(5.0, 5.0, FLOAT32_MAX, seq=2, command=command), FRAME)
     assert isinstance(step, Skip) and f"over {MAX_ALTITUDE_M:g} m" in step.reason
 
 
@@ -552,10 +542,7 @@ def test_wpl_refuses_to_write_what_it_could_not_read() -> None:
 
 
 def test_nan_position_waits_and_tells_the_pilot_once() -> None:
-    geo = ned_to_geo(ORIGIN, 5.0, 5.0, 0.0)
-    mission = [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP),
-               MissionItem(1, REL, WP, x=round(geo.lat_deg * 1e7), y=round(geo.lon_deg * 1e7),
-                           z=5.0)]
+    mission = [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP), item_at(5.0, 5.0, 5.0)]
     port, planning, vehicle = Port(), Planning("never"), Vehicle()
     vehicle.ned, vehicle.in_air = (math.nan, 0.0, -3.0), True
     seq = MissionSequencer(SequencerSettings(), planning, port)
@@ -571,11 +558,9 @@ def test_nan_position_waits_and_tells_the_pilot_once() -> None:
 
 def test_nan_yaw_when_a_path_arrives_is_not_followed() -> None:
     """The follower starts from the vehicle's yaw: a NaN one gave NaN yaw setpoints."""
-    geo = ned_to_geo(ORIGIN, 5.0, 5.0, 0.0)
     mission = [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP),
                MissionItem(1, REL, TAKEOFF, z=3.0),
-               MissionItem(2, REL, WP, x=round(geo.lat_deg * 1e7), y=round(geo.lon_deg * 1e7),
-                           z=5.0)]
+               item_at(5.0, 5.0, 5.0, seq=2)]
     seq, port, planning = fly(mission, "path", ticks=100,
                               corrupt={tick: (6, math.nan) for tick in range(100)})
     assert planning.requests and len(port.setpoints) > 10  # it flew, with finite setpoints

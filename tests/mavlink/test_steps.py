@@ -1,13 +1,12 @@
 import math
 
 import pytest
+from mission_frame import FRAME, REL, item_at
 
-from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mission.items import MissionItem
 from avoidd.mission.steps import (
     ChangeSpeed,
-    Frame,
     Land,
     ReturnToLaunch,
     Skip,
@@ -17,27 +16,16 @@ from avoidd.mission.steps import (
     to_steps,
 )
 
-ORIGIN = GeoPoint(45.0, 7.6, 240.0)
-HOME = ned_to_geo(ORIGIN, 3.0, -2.0, -1.0)  # home 1 m above the EKF origin
-FRAME = Frame(ORIGIN, HOME)
-REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-
-
-def _wp(north, east, alt, frame=REL, cmd=mavlink.MAV_CMD_NAV_WAYPOINT, **kw):
-    geo = ned_to_geo(ORIGIN, north, east, 0.0)
-    return MissionItem(seq=1, frame=frame, command=cmd, x=round(geo.lat_deg * 1e7),
-                       y=round(geo.lon_deg * 1e7), z=alt, **kw)
-
 
 def test_relative_altitude_is_above_home_not_origin():
-    step = to_step(_wp(10.0, 5.0, 10.0, param1=2.0), FRAME)
+    step = to_step(item_at(10.0, 5.0, 10.0, param1=2.0), FRAME)
     assert isinstance(step, Waypoint)
     assert step.position == pytest.approx((10.0, 5.0, -11.0), abs=0.02)
     assert step.hold_s == 2.0
 
 
 def test_absolute_altitude_and_local_frame():
-    step = to_step(_wp(2.0, 1.0, 250.0, frame=mavlink.MAV_FRAME_GLOBAL_INT), FRAME)
+    step = to_step(item_at(2.0, 1.0, 250.0, frame=mavlink.MAV_FRAME_GLOBAL_INT), FRAME)
     assert isinstance(step, Waypoint) and not step.keep_horizontal
     assert step.position == pytest.approx((2.0, 1.0, -10.0), abs=0.02)
     local = MissionItem(1, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -65,8 +53,9 @@ def test_other_commands():
 
 @pytest.mark.parametrize("item, reason", [
     (MissionItem(1, REL, mavlink.MAV_CMD_DO_SET_SERVO), "DO_SET_SERVO unsupported"),
-    (_wp(1, 1, 5, frame=mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT), "terrain altitude unsupported"),
-    (_wp(1, 1, 0.2), "below 0.5 m above home"),
+    (item_at(1, 1, 5, frame=mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT),
+     "terrain altitude unsupported"),
+    (item_at(1, 1, 0.2), "below 0.5 m above home"),
     (MissionItem(1, REL, mavlink.MAV_CMD_NAV_WAYPOINT, x=950000000, y=10, z=5),
      "latitude/longitude out of range"),
     (MissionItem(1, REL, mavlink.MAV_CMD_NAV_WAYPOINT, x=1, y=1, z=math.nan), "non-finite"),
