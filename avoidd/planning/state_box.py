@@ -33,9 +33,8 @@ def _fit(lo: float, hi: float, allowed_lo: float | None,
 
 def state_box(start: NED, goal: NED, settings: PlannerSettings) -> Bounds:
     """`state_box_m` around the start and goal: centred on their midpoint along each axis
-    where both fit, else placed with the start near one face and reaching toward the goal; up
-    and down, on the goal's height where the airframe at the start fits. Then kept within
-    the altitude limits and the fence (moved first, cut if too big)."""
+    where both fit, else placed with the start near one face and reaching toward the goal;
+    then kept within the altitude limits and the fence (moved first, cut if too big)."""
     s, g = np.asarray(start, float), np.asarray(goal, float)
     size = np.asarray(settings.state_box_m, float)
     half = size / 2
@@ -43,12 +42,6 @@ def state_box(start: NED, goal: NED, settings: PlannerSettings) -> Bounds:
     d = g - s
     fits = np.abs(d) <= size - 2 * margin
     center = np.where(fits, (s + g) / 2, s + np.sign(d) * (half - margin))
-    # Up and down, the box is centred on the goal's height, moved only as far as it takes
-    # to hold the airframe at the start: centred on the midpoint, every box let a vehicle
-    # that had climbed climb further, and replan by replan it went over obstacles taller
-    # than the box (a corridor's walls), into space the camera had not seen.
-    room = max(half[2] - settings.box_size_m[2] / 2, 0.0)
-    center[2] = min(max(g[2], s[2] - room), s[2] + room)
     lo, hi = center - half, center + half
     r = settings.fence_radius_m
     limits = [(-r, r) if r is not None else (None, None)] * 2
