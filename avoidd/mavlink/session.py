@@ -47,6 +47,11 @@ _SLOW_STREAMS_HZ = {
     "GPS_GLOBAL_ORIGIN": 0.5,
     "MISSION_CURRENT": 1.0,
 }
+# Autopilot parameters whose values the daemon checks (the companion judges them): asked for
+# once the link is up, again every _PARAM_RETRY_S until answered, at most _PARAM_TRIES times.
+PARAMS_CHECKED = ("GUID_TIMEOUT",)
+_PARAM_RETRY_S = 2.0
+_PARAM_TRIES = 3
 _DROP_LOG_PERIOD_S = 10.0  # dropped frames are logged at most this often
 _AUTOPILOT_TYPES_EXCLUDED = {
     mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,
@@ -63,6 +68,14 @@ class LinkUp:
 @dataclass(frozen=True)
 class LinkLost:
     silent_s: float
+
+
+@dataclass(frozen=True)
+class ParamValue:
+    """A PARAM_VALUE of one of PARAMS_CHECKED, from the autopilot."""
+
+    name: str
+    value: float
 
 
 @dataclass(frozen=True)
@@ -135,6 +148,9 @@ class CompanionSession:
         self._next_heartbeat_s = now
         self._next_timesync_s = math.inf
         self._next_mission_check_s = math.inf
+        self.params: dict[str, float] = {}
+        self._param_tries = 0
+        self._next_param_s = math.inf
         self._download: MissionDownload | None = None
         self._last_total: int | None = None
 
@@ -186,6 +202,11 @@ class CompanionSession:
                 self.events.append(CommandDone(outcome))
         elif kind == "TIMESYNC":
             self._on_timesync(msg, now)
+        elif kind == "PARAM_VALUE":
+            name = str(msg.param_id).rstrip("\x00")
+            if name in PARAMS_CHECKED and math.isfinite(msg.param_value):
+                self.params[name] = float(msg.param_value)
+                self.events.append(ParamValue(name, float(msg.param_value)))
         elif kind == "MISSION_CURRENT":
             self._on_mission_current(msg.total, now)
         elif kind.startswith("MISSION_") and self._download is not None:
@@ -241,6 +262,7 @@ class CompanionSession:
         self._request_streams(now)
         self._next_timesync_s = now
         self._next_mission_check_s = now
+        self._next_param_s = now
 
     def _on_timesync(self, msg: MAVLinkMessage, now: float) -> None:
         if msg.tc1 == 0:
@@ -268,6 +290,7 @@ class CompanionSession:
         self._check_link(now)
         if self.link_up:
             self._poll_timesync(now)
+            self._poll_params(now)
             self._poll_commands(now)
             self._poll_mission(now)
         out = b"".join(self._out)
@@ -294,6 +317,17 @@ class CompanionSession:
             self._next_timesync_s = now + (
                 _TIMESYNC_PERIOD_S if self.timesync.synced else _TIMESYNC_PERIOD_S / 4)
             self.send(self.codec.mav.timesync_encode(*self.timesync.request(now)))
+
+    def _poll_params(self, now: float) -> None:
+        missing = [name for name in PARAMS_CHECKED if name not in self.params]
+        if not missing or now < self._next_param_s or self._param_tries >= _PARAM_TRIES:
+            return
+        self._param_tries += 1
+        self._next_param_s = now + _PARAM_RETRY_S
+        assert self.autopilot is not None
+        for name in missing:
+            self.send(self.codec.mav.param_request_read_encode(*self.autopilot,
+                                                               name.encode(), -1))
 
     def _poll_commands(self, now: float) -> None:
         due, expired = self.commands.poll(now)

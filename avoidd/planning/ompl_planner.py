@@ -47,6 +47,7 @@ _SIMPLIFY_S = 0.01
 # A refined path replaces the current one only when shorter by more than this fraction.
 _REFINE_GAIN = 0.02
 _SAME_POINT_M = 1e-6
+_NOTHING_TO_REFINE_M = 0.01
 _FEASIBLE_TRIES = 4
 _MIN_TRY_S = 0.005
 _EXTRA_TRIES_S = 0.03
@@ -143,6 +144,8 @@ class OmplPlanner:
         if first is None or first == len(pts) - 1:
             return None
         prefix, s, g = pts[:first], pts[first], pts[-1]  # keep a repair hop as it is
+        if math.dist(s, g) < _NOTHING_TO_REFINE_M:
+            return None  # OMPL's informed sampler raises on ends this close (its PHS)
         staged = self.settings.staged  # thesis mode: the planner's raw path, no smoothing
         if staged:
             padded = world.padded()

@@ -161,12 +161,29 @@ class SimVehicle:
             self._ack(channel, msg, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
         elif kind == "OBSTACLE_DISTANCE":
             self._ap.proximity.handle(msg, now)
+        elif kind == "PARAM_REQUEST_READ":
+            self._param_value(channel, msg)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # MAVLink: a request; the reply carries our clock in tc1 (ns)
                 tc1 = int(round((now - self._boot_s) * 1e9))
                 self._send(channel, _F.timesync_encode(tc1, msg.ts1))
         else:
             self._missions.handle(channel, msg, now)
+
+    def _param_value(self, channel: int, msg: MAVLinkMessage) -> None:
+        """PARAM_VALUE for the few parameters the simulator models; like ArduPilot, no
+        answer for a name it does not have."""
+        o = self._ap.options
+        params = {"GUID_TIMEOUT": o.guid_timeout_s, "AVOID_ENABLE": 3.0 if o.avoid_enable
+                  else 0.0, "AVOID_MARGIN": o.avoid_margin_m}
+        names = list(params)
+        name = str(msg.param_id).rstrip("\x00")
+        if msg.param_index >= 0:
+            name = names[msg.param_index] if msg.param_index < len(names) else ""
+        if name in params:
+            self._send(channel, _F.param_value_encode(
+                name.encode(), params[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names),
+                names.index(name)))
 
     def _run_command(self, channel: int, msg: MAVLinkMessage, now: float) -> None:
         extra: list[MAVLinkMessage] = []

@@ -188,3 +188,12 @@ def test_brake_mode_hold_pauses_until_the_pilot_selects_guided(tmp_path):
     f.gcs.set_mode(CopterMode.GUIDED, f.harness.now)
     f.fly_to_end(120)
     assert f.misses()[-1] < 0.5
+
+
+@pytest.mark.parametrize(("guid_timeout_s", "warned"), [(3.0, True), (0.5, False)])
+def test_a_guid_timeout_longer_than_the_readme_asks_is_warned_about(guid_timeout_s, warned):
+    f = make_flight(options=SimOptions(ekf_ready_s=1.0, guid_timeout_s=guid_timeout_s))
+    f.harness.run_for(3.0)
+    assert f.companion.session.params == {"GUID_TIMEOUT": guid_timeout_s}
+    texts = [t for t in f.texts() if "GUID_TIMEOUT" in t]
+    assert texts == (["avoidd: GUID_TIMEOUT 3.0 s: set 0.5"] if warned else []), texts

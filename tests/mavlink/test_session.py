@@ -11,6 +11,7 @@ from avoidd.mavlink.session import (
     CompanionSession,
     LinkLost,
     LinkUp,
+    ParamValue,
     SessionSettings,
 )
 from avoidd.mavlink.setpoints import MASK_POSITION_VELOCITY_YAW, Setpoint
@@ -132,3 +133,39 @@ def test_autopilot_timesync_request_is_answered():
     session.receive(ap.encode(ap.mav.timesync_encode(0, 123456789)), 3.0)
     reply = [m for m in _sent(session, 3.0) if m.get_type() == "TIMESYNC" and m.tc1 != 0]
     assert reply and reply[0].ts1 == 123456789 and reply[0].tc1 == int(3.0 * 1e9)
+
+
+def _param_requests(session: CompanionSession, now: float) -> list[str]:
+    return [m.param_id for m in _sent(session, now) if m.get_type() == "PARAM_REQUEST_READ"]
+
+
+def test_guid_timeout_is_asked_for_retried_and_reported():
+    session = CompanionSession(SessionSettings(), now=0.0)
+    ap = Codec(1, 1)
+    assert _param_requests(session, 0.0) == []  # no link yet: nobody to ask
+    session.receive(_heartbeat(ap), 0.0)
+    session.pop_events()
+    assert _param_requests(session, 0.0) == ["GUID_TIMEOUT"]
+    assert _param_requests(session, 1.0) == []
+    session.receive(_heartbeat(ap), 1.5)
+    assert _param_requests(session, 2.0) == ["GUID_TIMEOUT"]  # unanswered: asked again
+    other = ap.mav.param_value_encode(b"WPNAV_SPEED", 500.0, mavlink.MAV_PARAM_TYPE_REAL32,
+                                      900, 3)
+    session.receive(ap.encode(other), 2.1)
+    answer = ap.mav.param_value_encode(b"GUID_TIMEOUT", 3.0, mavlink.MAV_PARAM_TYPE_REAL32,
+                                       900, 4)
+    session.receive(ap.encode(answer), 2.2)
+    assert session.pop_events() == [ParamValue("GUID_TIMEOUT", 3.0)]
+    assert session.params == {"GUID_TIMEOUT": 3.0}
+    session.receive(_heartbeat(ap), 3.5)
+    assert _param_requests(session, 4.0) == []  # answered: not asked again
+
+
+def test_an_autopilot_that_never_answers_is_asked_three_times():
+    session = CompanionSession(SessionSettings(), now=0.0)
+    ap = Codec(1, 1)
+    asked = 0
+    for k in range(20):
+        session.receive(_heartbeat(ap), k * 0.5)
+        asked += len(_param_requests(session, k * 0.5))
+    assert asked == 3

@@ -282,3 +282,13 @@ def test_a_gap_only_the_true_box_fits_through_is_still_passed(seed):
     path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
     assert isinstance(path, Path), path
     assert world.path_valid(path.points) and _through_gap(path.points)
+
+
+def test_refining_a_path_that_ends_where_it_starts_gives_nothing_not_a_crash(wall):
+    """The rest of a path can shrink to its goal twice over; OMPL's informed sampler raised
+    'The transformation is not up to date in the PHS class' on such ends."""
+    _, world = wall
+    for name in OMPL_PLANNERS:
+        planner = make_planner(name)
+        assert planner.refine(Path((GOAL, GOAL)), world, 0.25) is None, name
+        planner.close()
