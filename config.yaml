@@ -85,6 +85,17 @@ guidance:
   latency_budget_m: 0.3
   # Metres: in thesis mode the next path waypoint is sent within this distance, 0.05..2.
   thesis_accept_m: 0.15
+  # What the path is sent as: position_velocity (position targets with the path's velocity
+  # as feed-forward, tracked by the autopilot's position controller) or velocity (velocity
+  # targets: the companion tracks the path, over the link). ArduPilot's simple avoidance
+  # (the backstop) limits GUIDED velocity targets only, so only velocity makes the backstop
+  # stop the vehicle; GUID_TIMEOUT stops it if the daemon dies. Thesis mode's position-only
+  # targets and every hold are sent as they are either way.
+  target: "position_velocity"
+  # With target velocity: metres per second asked for per metre the vehicle is off the path
+  # reference, 0.2..3 (1/s). Keep it well below the autopilot's own velocity loop: each
+  # correction acts a link round trip late, and a high gain on a slow link oscillates.
+  velocity_gain: 1.0
 
 camera:
   # Where depth frames come from: sim (the simulator's camera socket), v4l2 (the depth node

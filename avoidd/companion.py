@@ -20,6 +20,7 @@ from avoidd.mavlink.session import (
     LinkUp,
     MissionDownloadFailed,
     MissionLoaded,
+    ParamValue,
     SessionSettings,
 )
 from avoidd.mavlink.signing import signing_from_config
@@ -44,6 +45,9 @@ log = logging.getLogger(__name__)
 
 WARNING = mavlink.MAV_SEVERITY_WARNING
 _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a tight loop
+# GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
+# moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
+GUID_TIMEOUT_MAX_S = 0.5
 
 
 def session_settings(config: Config) -> SessionSettings:
@@ -81,6 +85,8 @@ def sequencer_settings(config: Config) -> SequencerSettings:
         latency_budget_m=g.latency_budget_m,
         thesis_accept_m=g.thesis_accept_m,
         retry_s=config.planning.retry_s,
+        target=g.target,
+        velocity_gain=g.velocity_gain,
     )
 
 
@@ -185,10 +191,21 @@ class Companion:
                 self.sequencer.on_mission(event.items, event.changed, now)
             elif isinstance(event, MissionDownloadFailed):
                 log.warning("mission download failed: %s", event.reason)
+            elif isinstance(event, ParamValue):
+                self._check_param(event)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())
                 self.sequencer.on_command_done(event.outcome, now)
+
+    def _check_param(self, param: ParamValue) -> None:
+        """Warn, once per answer, about an autopilot setting that makes a dead daemon unsafe."""
+        if param.name == "GUID_TIMEOUT" and param.value > GUID_TIMEOUT_MAX_S + 1e-3:
+            log.warning("GUID_TIMEOUT is %.1f s: set it to %.1f (see the README), or a dead "
+                        "daemon's last target moves on that long", param.value,
+                        GUID_TIMEOUT_MAX_S)
+            self.session.statustext(f"GUID_TIMEOUT {param.value:.1f} s: set "
+                                    f"{GUID_TIMEOUT_MAX_S:.1f}", WARNING)
 
     # -- health: every input's age, judged in one place (avoidd.safety.health) -------------
 

@@ -217,6 +217,13 @@ class GuidanceConfig(_Section):
                                        "trip; 0 = no cap", min=0, max=5)
     thesis_accept_m: float = _setting(0.15, "thesis mode: the next path waypoint is sent "
                                       "within this distance", min=0.05, max=2)
+    target: str = _setting("position_velocity", "position_velocity (the path as position "
+                           "targets with velocity feed-forward, tracked by the autopilot) or "
+                           "velocity (velocity targets, tracked on the companion; ArduPilot's "
+                           "simple avoidance applies to them in GUIDED)",
+                           choices=("position_velocity", "velocity"))
+    velocity_gain: float = _setting(1.0, "target velocity: 1/s of speed per metre the vehicle "
+                                    "is off the path reference", min=0.2, max=3)
 
 
 def _system_ids(ids: tuple[int, ...]) -> None:

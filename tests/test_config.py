@@ -422,3 +422,30 @@ def test_perception_sizes_take_only_their_allowed_values() -> None:
         "config.yaml: perception.decimation: 3 is not allowed (choose one of: 1, 2, 4)")
     assert error_of({"camera": {"source": "realsense"}}).startswith(
         "config.yaml: camera.source: 'realsense' is not allowed")
+
+
+def test_guidance_target_is_one_of_two_and_its_gain_is_bounded() -> None:
+    assert default_config().guidance.target == "position_velocity"  # today's stream
+    assert default_config().guidance.velocity_gain == 1.0
+    chosen = config_from_mapping({"guidance": {"target": "velocity", "velocity_gain": 2}})
+    assert (chosen.guidance.target, chosen.guidance.velocity_gain) == ("velocity", 2.0)
+    assert error_of({"guidance": {"target": "Velocity"}}) == (
+        "config.yaml: guidance.target: 'Velocity' is not allowed (did you mean 'velocity'? "
+        "choose one of: position_velocity, velocity)")
+    assert error_of({"guidance": {"target": "position"}}).startswith(
+        "config.yaml: guidance.target: 'position' is not allowed")
+    assert error_of({"guidance": {"target": 1}}) == (
+        "config.yaml: guidance.target: expected a string, got 1")
+    assert error_of({"guidance": {"velocity_gain": 5}}) == (
+        "config.yaml: guidance.velocity_gain: 5 is out of range (0.2 to 3)")
+    assert error_of({"guidance": {"velocity_gain": 0.1}}).startswith(
+        "config.yaml: guidance.velocity_gain: 0.1 is out of range")
+
+
+def test_the_sequencer_gets_the_guidance_target() -> None:
+    from avoidd.companion import sequencer_settings
+
+    config = config_from_mapping({"guidance": {"target": "velocity", "velocity_gain": 0.5}})
+    settings = sequencer_settings(config)
+    assert (settings.target, settings.velocity_gain) == ("velocity", 0.5)
+    assert sequencer_settings(default_config()).target == "position_velocity"

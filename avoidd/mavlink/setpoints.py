@@ -23,6 +23,7 @@ MASK_POSITION_VELOCITY = IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3520
 MASK_POSITION_VELOCITY_YAW = IGNORE_ACCEL | IGNORE_YAW_RATE  # 2496
 MASK_POSITION_YAW = IGNORE_VELOCITY | IGNORE_ACCEL | IGNORE_YAW_RATE  # 2552
 MASK_VELOCITY = IGNORE_POSITION | IGNORE_ACCEL | IGNORE_YAW | IGNORE_YAW_RATE  # 3527
+MASK_VELOCITY_YAW = IGNORE_POSITION | IGNORE_ACCEL | IGNORE_YAW_RATE  # 2503
 
 
 @dataclass(frozen=True)
@@ -31,21 +32,23 @@ class Setpoint:
 
     `velocity_ned` None sends a position alone, which ArduPilot flies to at its own
     WPNAV speed (the thesis's method); zero velocity is a hold at the position.
-    `position_ned` None sends a velocity alone (yaw kept): zero is the failsafe hold, which
-    trusts no position (it may be the stale input) and which GUID_TIMEOUT ends by itself."""
+    `position_ned` None sends a velocity, with `yaw_rad` or keeping the yaw: the target
+    ArduPilot's simple avoidance limits in GUIDED (`avoidd.guidance.velocity_targets`), and
+    which GUID_TIMEOUT stops if the stream ends. Zero velocity and no yaw is the failsafe
+    hold, which trusts no position (it may be the stale input)."""
 
     position_ned: tuple[float, float, float] | None
     velocity_ned: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
     yaw_rad: float | None = None
 
     def __post_init__(self) -> None:
-        if self.position_ned is None and (self.velocity_ned is None or self.yaw_rad is not None):
-            raise ValueError("a velocity setpoint needs a velocity and takes no yaw")
+        if self.position_ned is None and self.velocity_ned is None:
+            raise ValueError("a velocity setpoint needs a velocity")
 
     @property
     def type_mask(self) -> int:
         if self.position_ned is None:
-            return MASK_VELOCITY
+            return MASK_VELOCITY if self.yaw_rad is None else MASK_VELOCITY_YAW
         if self.velocity_ned is None:
             return MASK_POSITION if self.yaw_rad is None else MASK_POSITION_YAW
         return MASK_POSITION_VELOCITY if self.yaw_rad is None else MASK_POSITION_VELOCITY_YAW

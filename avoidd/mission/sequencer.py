@@ -16,6 +16,7 @@ from typing import Protocol
 
 from avoidd.guidance.follower import Follower, make_follower
 from avoidd.guidance.path_follower import FollowerLimits
+from avoidd.guidance.velocity_targets import velocity_target
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.commands import CommandOutcome
 from avoidd.mavlink.copter import CopterMode, mode_name
@@ -81,6 +82,8 @@ class SequencerSettings:
     latency_budget_m: float = 0.3  # metres flown per link round trip at most; 0 = no cap
     thesis_accept_m: float = 0.15
     retry_s: float = 1.0
+    target: str = "position_velocity"  # position_velocity | velocity
+    velocity_gain: float = 1.0  # 1/s, for target "velocity"
 
 
 @dataclass
@@ -327,6 +330,7 @@ class MissionSequencer:
             instant.clear()
         if step is None:
             self.phase = Phase.FINISHED
+            self._hold_when_finished(now)
             self.port.statustext("mission finished, holding position")
             return False
         if isinstance(step, Takeoff):
@@ -356,6 +360,14 @@ class MissionSequencer:
             return False
         self._advance()
         return True
+
+    def _hold_when_finished(self, now: float) -> None:
+        """No setpoint follows the last: a position target holds by itself, a velocity
+        target would fly on until GUID_TIMEOUT, so it is ended by a hold at the reference."""
+        last = self.last_setpoint
+        if self.settings.target == "velocity" and last is not None and \
+                last.position_ned is not None:
+            self._send(Setpoint(last.position_ned, yaw_rad=last.yaw_rad), now)
 
     def _instant(self, step: Skip | ChangeSpeed, tell: bool) -> None:
         if isinstance(step, Skip):
@@ -434,9 +446,10 @@ class MissionSequencer:
         if leg.follower is None:
             self._wait_for_path(leg, here, now)
             return False
-        leg.follower.set_speed(self._flight_speed())
+        speed = self._flight_speed()
+        leg.follower.set_speed(speed)
         sp = leg.follower.step(here, dt)
-        self._send(sp, now, from_path=True)
+        self._send(sp, now, from_path=True, here=here, speed_m_s=speed)
         velocity = state.position.value.velocity  # type: ignore[union-attr]
         self.planning.progress(sp.position_ned, here, velocity, now)
         if leg.reached_s is None:
@@ -535,13 +548,24 @@ class MissionSequencer:
             yaw = math.atan2(face[1] - self._hold_at[1], face[0] - self._hold_at[0])
         self._send(Setpoint(self._hold_at, yaw_rad=yaw), now)
 
-    def _send(self, sp: Setpoint, now: float, from_path: bool = False) -> None:
+    def _send(self, sp: Setpoint, now: float, from_path: bool = False,
+              here: NED | None = None, speed_m_s: float | None = None) -> None:
+        """`from_path`: `sp` follows the path, made for the vehicle at `here` at the speed
+        in force. With target "velocity" it goes out as a velocity toward the path (which
+        ArduPilot's simple avoidance limits), no faster horizontally than that speed: a
+        correction must not undo a slow link's cap. `last_setpoint` keeps the path's
+        reference position, where a replanned path starts and the finished mission holds."""
+        self.last_setpoint = sp
         if from_path:
             self._hold_at = None
             if self._latency_from is not None:
                 self.log.latencies_s.append(now - self._latency_from)
                 self._latency_from = None
-        self.last_setpoint = sp
+            if self.settings.target == "velocity" and here is not None:
+                limit = self.settings.max_speed_m_s
+                if speed_m_s is not None:
+                    limit = min(limit, speed_m_s)
+                sp = velocity_target(sp, here, self.settings.velocity_gain, limit)
         self.port.send_setpoint(sp, now)
 
 

@@ -4,12 +4,14 @@ cannot be reached, a goal inside an obstacle. Judged against the true geometry."
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 from avoidd.config import default_config
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
+from avoidd.mavlink.setpoints import MASK_VELOCITY_YAW, Setpoint
 from avoidd.mission.items import MissionItem
 from avoidd.planning.from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
@@ -50,8 +52,23 @@ def _world(obstacles: str, tmp_path: Path) -> World:
     return World(parse_world_text(text + "\n", tmp_path / "test.yaml"))
 
 
-def _fly(world: World, items: list[MissionItem], until=None, timeout_s: float = 120.0):
-    f = make_flight(config=scenario_config("smooth"), world=world)
+def _fly(world: World, items: list[MissionItem], until=None, timeout_s: float = 120.0,
+         target: str | None = None, sent: list[Setpoint] | None = None):
+    """`target`: guidance.target, or None for the default."""
+    base = default_config()
+    if target is not None:
+        base = dataclasses.replace(base, guidance=dataclasses.replace(base.guidance,
+                                                                      target=target))
+    config = scenario_config("smooth", base)
+    f = make_flight(config=config, world=world)
+    if sent is not None:
+        send = f.companion.session.send_setpoint
+
+        def recorded(sp, now) -> None:
+            sent.append(sp)
+            send(sp, now)
+
+        f.companion.session.send_setpoint = recorded
     f.upload(items)
     f.start()
     if until is None:
@@ -81,6 +98,26 @@ def test_an_obstacle_that_appears_across_the_path_forces_a_replan_and_a_detour(t
     assert passing and (went_round or went_over)
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M
+    assert "avoidd: mission finished" in f.texts() or f.sim.truth.landed
+
+
+def test_velocity_targets_fly_the_detour_and_reach_the_waypoint(tmp_path):
+    # The same wall appearing across the path, flown with guidance.target velocity: the
+    # companion closes the position loop, over the link, and still flies round the wall.
+    world = _world("""
+    - {type: box, center_ned: [9.0, 0.0, -1.5], size_m: [0.4, 4.0, 3.0], yaw_deg: 0}
+    """, tmp_path)
+    sent: list[Setpoint] = []
+    f = _fly(world, _items([(16.0, 0.0)], 2.0), target="velocity", sent=sent)
+    # The path went as velocity targets with a yaw; position targets only held still.
+    assert sum(sp.type_mask == MASK_VELOCITY_YAW for sp in sent) > len(sent) / 2
+    assert all(sp.velocity_ned == (0.0, 0.0, 0.0) for sp in sent if sp.position_ned)
+    log = f.companion.sequencer.log
+    assert log.replans >= 1 and any(reason == "blocked" for _, _, reason in log.paths)
+    assert "avoidd: item 2 reached" in f.texts(), f.texts()
+    assert f.misses()[-1] < 0.5, f.misses()
+    seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
+    assert not seen.collided and seen.min_m > 0.0
     assert "avoidd: mission finished" in f.texts() or f.sim.truth.landed
 
 

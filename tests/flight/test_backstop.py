@@ -68,10 +68,12 @@ def _stream_backstop(flight: Flight) -> list[int]:
     return sent
 
 
-def _fly_at_the_wall(tmp_path: Path, **avoid) -> tuple[Flight, list[int]]:
+def _fly_at_the_wall(tmp_path: Path, target: str = "position_velocity",
+                     **avoid) -> tuple[Flight, list[int]]:
     base = default_config()
     config = scenario_config("smooth", dataclasses.replace(
-        base, planning=dataclasses.replace(base.planning, planner="straight_line")))
+        base, planning=dataclasses.replace(base.planning, planner="straight_line"),
+        guidance=dataclasses.replace(base.guidance, target=target)))
     options = SimOptions(home=HOME, ekf_ready_s=2.0, avoid_enable=True, avoid_margin_m=MARGIN_M,
                          proximity_filter_hz=0.0, **avoid)
     flight = make_flight(config=config, options=options, world=_world(tmp_path))
@@ -100,3 +102,18 @@ def test_limited_targets_stop_short_of_the_wall(tmp_path: Path) -> None:
     t_s = [s.t_s for s in flight.sim.track]
     rate_hz = len(sent) / (t_s[-1] - t_s[0])
     assert rate_hz >= 9.0  # OBSTACLE_DISTANCE at about 10 Hz from a 15 fps camera
+
+
+def test_velocity_targets_are_stopped_by_the_backstop_in_guided(tmp_path: Path) -> None:
+    # guidance.target velocity: the same flight as velocity targets, which ArduPilot's
+    # GUIDED does limit, so the backstop stops the vehicle with no avoidance of ours.
+    flight, sent = _fly_at_the_wall(tmp_path, target="velocity")
+    assert len(sent) > 20
+    assert flight.sim.autopilot.behaviour.submode.value == "velocity"
+    seen = clearance(flight.sim.track, flight.world, AIRFRAME)
+    assert not seen.collided and seen.min_m > 0.0
+    track = airborne(flight.sim.track)
+    furthest = max(s.north_m for s in track)
+    # It flew up to the margin (not held far off) and no further.
+    assert WALL_N - MARGIN_M - 1.0 < furthest <= WALL_N - MARGIN_M + 0.1
+    assert flight.sim.truth.armed and not flight.sim.truth.landed

@@ -178,3 +178,27 @@ def test_shutdown_leaves_vehicle_holding(demo_items):
     assert drift < 3.0  # brakes from cruise speed and holds: no fly-on to the next waypoint
     assert f.sim.truth.mode == CopterMode.GUIDED and not f.sim.truth.landed
     assert "avoidd: stopping: holding position" in [t[4] for t in f.gcs.statustexts]
+
+
+def test_velocity_targets_hold_at_the_end_of_a_mission_without_landing(demo_items):
+    # guidance.target velocity: a velocity target would fly on until GUID_TIMEOUT once the
+    # stream ends; a mission that ends on a waypoint holds there instead, as position
+    # targets do by themselves.
+    config = default_config()
+    config = dataclasses.replace(config, guidance=dataclasses.replace(config.guidance,
+                                                                      target="velocity"))
+    sent = []
+    f = make_flight(config=config)
+    send = f.companion.session.send_setpoint
+    f.companion.session.send_setpoint = lambda sp, now: (sent.append(sp), send(sp, now))
+    f.upload(demo_items[:-1])  # no LAND
+    f.start()
+    assert f.harness.run_until(lambda: "avoidd: mission finished, holding position"
+                               in f.texts(), 120), f.texts()
+    assert any(sp.position_ned is None and sp.yaw_rad is not None for sp in sent)
+    assert sent[-1].position_ned is not None and sent[-1].velocity_ned == (0.0, 0.0, 0.0)
+    f.harness.run_for(3.0 + 3.0)  # past GUID_TIMEOUT (3 s in the simulator)
+    last = f.sim.truth
+    assert math.hypot(last.north_m - 5.0, last.east_m - 3.0) < 0.3  # item 6: 5 N, 3 E
+    assert max(f.misses()) < 0.5, f.misses()
+    assert last.mode == CopterMode.GUIDED and not last.landed
