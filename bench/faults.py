@@ -52,7 +52,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from avoidd.companion import Companion  # noqa: E402
+from avoidd.companion import GUID_TIMEOUT_MAX_S, Companion  # noqa: E402
 from avoidd.config import Config  # noqa: E402
 from avoidd.geo import GeoPoint  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
@@ -71,7 +71,7 @@ from avoidd.sim.scenario import Scenario, load_scenario, scenario_config  # noqa
 from avoidd.sim.scenario_plot import format_table  # noqa: E402
 from bench._workers import one_process_per_core  # noqa: E402
 
-GUID_TIMEOUT_S = 0.5  # as the README asks integrators to set it
+GUID_TIMEOUT_S = GUID_TIMEOUT_MAX_S  # as the README asks, and the daemon checks at start-up
 CRUISE_M_S = 2.0  # faults start when the vehicle first flies faster than this
 REST_M_S = 0.1  # slower than this is at rest
 REACHED_M = 1.0  # the last waypoint counts as reached this close
