@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[2]
 WORLDS = ("single_obstacle", "walking_people", "dense_field", "narrow_corridor",
           "factory_line")
 _NAV_WAYPOINT = 16
+_LEFT_TOP_M = 0.3  # a vehicle this far sideways from its take-off top is on its first leg
+_ARRIVED_M = 0.5  # ... and this close to the last waypoint has flown the mission
 
 
 @dataclass(frozen=True)
@@ -159,11 +161,11 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     route = mission_route(items, flight.sim.options.home)
     legs = _flown_legs(route)
     optimum = best_route(world, legs, config)
-    flown, mission_s = _flown(track, legs)
+    flown_m, mission_s = flown(track, legs)
     log = flight.companion.sequencer.log
     return RunResult(
         scenario=scenario, finished=not error, collided=seen.collided,
-        min_clearance_m=seen.min_m, flown_m=flown, optimum_m=optimum.length_m,
+        min_clearance_m=seen.min_m, flown_m=flown_m, optimum_m=optimum.length_m,
         mission_s=mission_s, replans=log.replans, failures=log.failures,
         latencies_ms=[x * 1000.0 for x in log.latencies_s],
         brake_latencies_ms=[x * 1000.0 for x in log.brake_latencies_s], cpu_s=cpu_s, wall_s=wall_s,
@@ -217,20 +219,28 @@ def _flown_legs(route: list) -> list[tuple[float, float, float]]:
     return inner or pts
 
 
-def _flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
+def flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     """(length flown from the take-off top to the last waypoint, climbs and dips counted as
-    in the optimum, seconds from arming to arriving there)."""
+    in the optimum, seconds from arming to arriving there).
+
+    The optimum starts at the take-off top, so the flown length does too: it starts at the
+    sample nearest that top before the vehicle leaves it sideways (by `_LEFT_TOP_M`), and it
+    ends at the first sample within `_ARRIVED_M` of the last waypoint. The straight gaps
+    from the top to the first sample and from the last one to the waypoint are added, so
+    the length is that of a route from point to point, as the optimum's is."""
     if not track or len(legs) < 2:
         return math.nan, math.nan
-    pos = np.array([(s.north_m, s.east_m) for s in track])
-    first, last = np.asarray(legs[0][:2]), np.asarray(legs[-1][:2])
+    pos = np.array([(s.north_m, s.east_m, s.down_m) for s in track])
+    first, last = np.asarray(legs[0], float), np.asarray(legs[-1], float)
     armed = next((i for i, s in enumerate(track) if s.armed), 0)
-    d_first = np.linalg.norm(pos - first, axis=1)
-    start = armed + int(np.argmin(d_first[armed:]))
+    left = np.nonzero(np.linalg.norm(pos[armed:, :2] - first[:2], axis=1) > _LEFT_TOP_M)[0]
+    climb = pos[armed:armed + (int(left[0]) + 1 if len(left) else len(pos) - armed)]
+    start = armed + int(np.argmin(np.linalg.norm(climb - first, axis=1)))
     d_last = np.linalg.norm(pos[start:] - last, axis=1)
-    near = np.nonzero(d_last <= 0.5)[0]
+    near = np.nonzero(d_last <= _ARRIVED_M)[0]
     end = start + (int(near[0]) if len(near) else int(np.argmin(d_last)))
-    length = track_length_m(track[start:end + 1])
+    length = (float(np.linalg.norm(pos[start] - first)) + track_length_m(track[start:end + 1])
+              + float(d_last[end - start]))
     return length, track[end].t_s - track[armed].t_s
 
 
