@@ -139,12 +139,14 @@ def _side_by_side(results: list[RunResult]) -> str:
             row[f"{mode}_clear"] = min(r.min_clearance_m for r in mine)
             row[f"{mode}_time"] = median([r.mission_s for r in mine])
             row[f"{mode}_ratio"] = median([r.path_ratio for r in mine])
+            row[f"{mode}_p95"] = p95([x for r in mine for x in r.latencies_ms])
         rows.append(row)
     columns = [("world", "world", "s")]
     for mode in ("smooth", "thesis"):
         columns += [(f"{mode}_done", f"{mode} done", "s"), (f"{mode}_hits", "hits", "d"),
                     (f"{mode}_clear", "min clear m", ".2f"),
-                    (f"{mode}_time", "median s", ".1f"), (f"{mode}_ratio", "path/opt", ".3f")]
+                    (f"{mode}_time", "median s", ".1f"), (f"{mode}_ratio", "path/opt", ".3f"),
+                    (f"{mode}_p95", "replan p95 ms", ".0f")]
     present = [c for c in columns if any(c[0] in row for row in rows)]
     for row in rows:
         for key, _, _ in present:

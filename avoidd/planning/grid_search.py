@@ -2,11 +2,12 @@
 
 In a narrow band (a corridor's bend, a gap the box fits through with a voxel to spare) a
 sampling planner must draw states inside the band by chance, and within its budget it often
-does not. A wave from the goal over every block of the collision world's grid finds a way
-through any band two cells wide in one bounded pass, its cost set by the grid, not by luck.
-It walks 26-connected blocks, so its raw path zigzags: the planner shortcuts and smooths it
-like any other, and re-checks it against the world, so a search on blocks only ever adds a
-path that the true checks accept.
+does not. Waves over the blocks of the collision world's grid, one from each end until they
+meet, find a way through any band two cells wide in one bounded pass, its cost set by the
+grid, not by luck. They walk 26-connected blocks, so the raw path zigzags: runs in one
+direction become single segments, and the planner shortcuts and smooths the path like any
+other, and re-checks it against the world, so a search on blocks only ever adds a path
+that the true checks accept.
 """
 
 from __future__ import annotations
@@ -53,44 +54,69 @@ def grid_path(world: CollisionWorld, start: NED, goal: NED,
     steps = _STEPS @ strides
     flat = blocks.reshape(-1)
     s_i, g_i = int(ends[0] @ strides), int(ends[1] @ strides)
-    level = _levels(flat, steps, g_i, s_i, world)
-    if level is None:
+    met = _meet(flat, steps, s_i, g_i, world)
+    if met is None:
         return None
-    path = [start]
-    here, target = s_i, centre(ends[1])
-    while here != g_i:
-        nxt = here + steps
-        nxt = nxt[level[nxt] == level[here] - 1]
-        at = centre(np.stack(np.unravel_index(nxt, blocks.shape), axis=1))
-        k = int(np.argmin(np.sum((at - target) ** 2, axis=1)))  # the straightest way down
-        here = int(nxt[k])
-        path.append((float(at[k][0]), float(at[k][1]), float(at[k][2])))
-    path.append(goal)
-    return path
+    from_start, from_goal, where = met
+    # Waves count steps, and many blocks tie where they meet: the one on the straightest
+    # way from end to end is the middle.
+    at = centre(np.stack(np.unravel_index(where, blocks.shape), axis=1))
+    detour = (np.linalg.norm(at - centre(ends[0]), axis=1)
+              + np.linalg.norm(at - centre(ends[1]), axis=1))
+    middle = int(where[int(np.argmin(detour))])
+
+    def way_down(level: np.ndarray, target: np.ndarray) -> list[int]:
+        """Blocks from `middle` down its wave to the wave's source, the straightest way."""
+        here, out = middle, []
+        while level[here] > 0:
+            nxt = here + steps
+            nxt = nxt[level[nxt] == level[here] - 1]
+            at = centre(np.stack(np.unravel_index(nxt, blocks.shape), axis=1))
+            here = int(nxt[int(np.argmin(np.sum((at - target) ** 2, axis=1)))])
+            out.append(here)
+        return out
+
+    chain = way_down(from_start, centre(ends[0]))[::-1] + [middle] + \
+        way_down(from_goal, centre(ends[1]))
+    index = np.stack(np.unravel_index(np.array(chain), blocks.shape), axis=1)
+    # A run of steps in one direction is one straight segment: only its ends are kept, so
+    # the smoothing that follows checks a few long chords, not one per block.
+    turn = np.any(np.diff(index[1:], axis=0) != np.diff(index[:-1], axis=0), axis=1)
+    keep = np.concatenate([[True], turn, [True]]) if len(index) > 1 else np.array([True])
+    points = [(float(x), float(y), float(z)) for x, y, z in centre(index[keep])]
+    return [start, *points, goal]
 
 
-def _levels(flat: np.ndarray, steps: np.ndarray, source: int, until: int,
-            world: CollisionWorld) -> np.ndarray | None:
-    """Steps from `source` to each block reached, wave by wave until `until` is; None when
-    the wave dies out first."""
-    level = np.full(flat.size, -1, dtype=np.int32)
+def _meet(flat: np.ndarray, steps: np.ndarray, a: int, b: int,
+          world: CollisionWorld) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Waves from both ends, the smaller front grown first, until they meet: the steps
+    from `a` and from `b` to each block reached, and the blocks where they met; None when a
+    wave dies out first (the ends are not joined). Two waves of half the length reach
+    about half the blocks one wave would in the planning box's flat slab."""
+    levels = [np.full(flat.size, -1, dtype=np.int32) for _ in range(2)]
+    levels[0][a] = levels[1][b] = 0
+    if a == b:
+        return levels[0], levels[1], np.array([a])
+    fronts = [np.array([a]), np.array([b])]
+    waves = [0, 0]
     stamp = np.zeros(flat.size, dtype=np.int64)
-    level[source] = 0
-    front = np.array([source])
-    wave = 0
-    while level[until] < 0:
-        nxt = (front[:, None] + steps[None, :]).reshape(-1)
+    while True:
+        k = 0 if len(fronts[0]) <= len(fronts[1]) else 1
+        mine, other = levels[k], levels[1 - k]
+        nxt = (fronts[k][:, None] + steps[None, :]).reshape(-1)
         world.meter.edges += nxt.size
-        nxt = nxt[flat[nxt] & (level[nxt] < 0)]
+        nxt = nxt[flat[nxt] & (mine[nxt] < 0)]
         if not nxt.size:
             return None
         order = np.arange(nxt.size)
         stamp[nxt] = order  # duplicates: only the last write of each block survives
         nxt = nxt[stamp[nxt] == order]
-        wave += 1
-        level[nxt] = wave
-        front = nxt
-    return level
+        waves[k] += 1
+        mine[nxt] = waves[k]
+        fronts[k] = nxt
+        met = nxt[other[nxt] >= 0]
+        if met.size:
+            return levels[0], levels[1], met
 
 
 def _end_block(world: CollisionWorld, blocks: np.ndarray, point: NED, centre, lo: np.ndarray,

@@ -1,10 +1,11 @@
 """OMPL's sampling planners behind the Planner interface, staged for a fast first path.
 
 Staged (the default): the straight line when it is valid; else a grid search (grid_search),
-shortcut and smoothed; else RRTConnect for `feasible_budget_s`, simplified and smoothed; else
-the configured planner with what is left. These stages run first with obstacles grown by a
-voxel (CollisionWorld.padded), for half the feasible budget, so that depth noise on the next
-maps does not block the new path; without a path there, all of it runs on the true box.
+shortcut and smoothed; only where both fail, RRTConnect for `feasible_budget_s`, simplified
+and smoothed; else the configured planner with what is left. Each stage runs first with
+obstacles grown by a voxel (CollisionWorld.padded), so that depth noise on the next maps
+does not block the new path, then on the true box where that finds nothing or a long way
+round; the bounded stages on both before any sampling.
 `refine` later runs the configured optimising planner (InformedRRT*, BIT*, AORRTC) and keeps
 its path only when it is clearly shorter. Thesis mode (`staged=False`) runs the configured
 planner alone for the whole budget and returns its raw path, for comparison with the thesis.
@@ -111,23 +112,14 @@ class OmplPlanner:
         prefix, s, g = ends
         if math.dist(s, g) < _SAME_POINT_M:  # already there (perhaps after a repair hop)
             return Path(tuple(prefix if len(prefix) > 1 else prefix + [g]), source="straight")
-        result = None
         if self.settings.staged:
-            feasible_end = min(deadline, t0 + self.settings.feasible_budget_s)
-            result = self._roomy(s, g, world, (t0 + feasible_end) / 2)
-            if result is not None and _length(result[0]) > _DETOUR * math.dist(s, g):
-                # The spare voxel may cost a long way round a gap only the true box fits
-                # through (a corridor): try the true box too, and keep a clearly shorter path.
-                tight = self._staged(s, g, world, feasible_end, fallback=False)
-                if not isinstance(tight, PlanningFailure) and \
-                        _length(tight[0]) < _length(result[0]) / _DETOUR:
-                    result = tight
-        if result is None:
-            # Without the spare voxel the plan gets its whole budget still: a hard scene
-            # (a tight gap) needs the fallback planner, which comes last.
-            spent = world.meter.now() - t0
-            result = self._staged(s, g, world, deadline + spent) if self.settings.staged \
-                else self._thesis(s, g, world, budget_s)
+            result, padded_s = self._feasible(s, g, world, t0, deadline)
+            if result is None:
+                # Without the spare voxel the plan gets its whole budget still: a hard scene
+                # (a tight gap) needs the fallback planner, which comes last.
+                result = self._fallback(s, g, world, deadline + padded_s)
+        else:
+            result = self._thesis(s, g, world, budget_s)
         if isinstance(result, PlanningFailure):
             return result
         points, source = result
@@ -198,37 +190,63 @@ class OmplPlanner:
             goal = fixed
         return prefix, start, goal
 
-    def _roomy(self, s: NED, g: NED, world: CollisionWorld,
-               deadline: float) -> tuple[list[NED], str] | None:
-        """The feasible stage with a voxel to spare (see the module docstring), or None.
-        A start just inside the grown obstacles first steps out of them, if it can."""
+    def _feasible(self, s: NED, g: NED, world: CollisionWorld, t0: float, deadline: float
+                  ) -> tuple[tuple[list[NED], str] | None, float]:
+        """The first safe path, and the compute time spent with the spare voxel. The bounded
+        stages (straight line, grid search) run with the voxel and without before any
+        sampling: a corridor's bend that only the true box passes on the grid then costs
+        one more grid search, not RRTConnect's tries first. A path with the spare voxel is
+        kept unless the true box's is clearly shorter (see `_DETOUR`)."""
+        clock = world.meter.now
+        feasible_end = min(deadline, t0 + self.settings.feasible_budget_s)
+        padded = world.padded()
+        out = self._roomy_start(s, g, world)
+        padded_s = 0.0
+        result = None
+        if out is not None:
+            began = clock()
+            result = _prefixed(out, self._quick(out[-1], g, padded))
+            padded_s += clock() - began
+        if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
+            result = _shorter(result, self._quick(s, g, world))
+        if result is not None:
+            return result, padded_s
+        if out is not None:
+            began = clock()
+            result = _prefixed(out, self._sampled(out[-1], g, padded, (t0 + feasible_end) / 2))
+            padded_s += clock() - began
+        if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
+            result = _shorter(result, self._sampled(s, g, world, feasible_end))
+        return result, padded_s
+
+    def _roomy_start(self, s: NED, g: NED, world: CollisionWorld) -> list[NED] | None:
+        """Where planning with a voxel to spare starts (see the module docstring): the start,
+        or a step out of the grown obstacles when it is just inside them; None when the
+        goal is inside them or the start cannot step out."""
         padded = world.padded()
         if not padded.valid_point(*g):
             return None
-        prefix = [s]
-        if not padded.valid_point(*s):
-            fixed = padded.repair(s, _STEP_OUT_M)
-            if fixed is None or not world.motion_valid(s, fixed):
-                return None
-            prefix.append(fixed)
-        result = self._staged(prefix[-1], g, padded, deadline, fallback=False)
-        if isinstance(result, PlanningFailure):
+        if padded.valid_point(*s):
+            return [s]
+        fixed = padded.repair(s, _STEP_OUT_M)
+        if fixed is None or not world.motion_valid(s, fixed):
             return None
-        points, source = result
-        return prefix + points[1:], source
+        return [s, fixed]
 
-    def _staged(self, s: NED, g: NED, world: CollisionWorld, deadline: float,
-                fallback: bool = True) -> tuple[list[NED], str] | PlanningFailure:
+    def _quick(self, s: NED, g: NED, world: CollisionWorld) -> tuple[list[NED], str] | None:
+        """The straight line, else the grid search's path (see grid_search): its path is
+        near the shortest (a bounded wave, no luck involved) and it passes narrow bands."""
         if world.motion_valid(s, g):
             return [s, g], "straight"
-        # The grid search first: its path is near the shortest (a bounded wave, no luck
-        # involved) and it passes narrow bands. Where it finds nothing (a gap narrower than
-        # its blocks), RRTConnect: its first path is random in shape, its side of an
-        # obstacle a coin toss, so several tries within the feasible budget, polished, and
-        # the shortest kept, pick the better side far more often than one.
         guided = self._grid(s, g, world)
-        if guided is not None:
-            return guided, "grid"
+        return (guided, "grid") if guided is not None else None
+
+    def _sampled(self, s: NED, g: NED, world: CollisionWorld,
+                 deadline: float) -> tuple[list[NED], str] | None:
+        """RRTConnect where the grid finds nothing (a gap narrower than its blocks). Its
+        first path is random in shape, its side of an obstacle a coin toss, so several
+        tries within the budget, polished, and the shortest kept, pick the better side far
+        more often than one."""
         clock = world.meter.now
         began = clock()
         stage_end = min(deadline, began + self.settings.feasible_budget_s)
@@ -244,13 +262,15 @@ class OmplPlanner:
             if run.points is None:
                 break
             found.append(self._polish(run.points, world))
-        if found:
-            return min(found, key=_length), "rrt_connect"
-        if not fallback:
-            return PlanningFailure(PLANNER_TIMED_OUT, "no quick path")
+        return (min(found, key=_length), "rrt_connect") if found else None
+
+    def _fallback(self, s: NED, g: NED, world: CollisionWorld,
+                  deadline: float) -> tuple[list[NED], str] | PlanningFailure:
+        """The configured planner on the true box with what is left, after a check that the
+        goal can be reached at all (so a cut-off goal fails at once, not at the deadline)."""
         if not world.reachable(s, g):
             return PlanningFailure(NO_PATH_FOUND, "the goal is cut off from the start")
-        run = self._solve(self.name, world, s, g, deadline - clock(),
+        run = self._solve(self.name, world, s, g, deadline - world.meter.now(),
                           satisfice=True)
         if run.points is not None:
             return self._polish(run.points, world), self.name
@@ -381,6 +401,24 @@ def _until(meter: WallMeter, budget_s: float, stop: Callable[[], bool] | None = 
         return meter.now() >= end or (stop is not None and stop())
 
     return ob.PlannerTerminationCondition(done)
+
+
+def _prefixed(prefix: list[NED], found: tuple[list[NED], str] | None
+              ) -> tuple[list[NED], str] | None:
+    """A path found from the last point of `prefix`, with the prefix in front."""
+    if found is None:
+        return None
+    return prefix + found[0][1:], found[1]
+
+
+def _shorter(kept: tuple[list[NED], str] | None, other: tuple[list[NED], str] | None
+             ) -> tuple[list[NED], str] | None:
+    """`other` where there is no `kept`, or where it is clearly shorter (see `_DETOUR`)."""
+    if other is None:
+        return kept
+    if kept is None or _length(other[0]) < _length(kept[0]) / _DETOUR:
+        return other
+    return kept
 
 
 def _states(path: og.PathGeometric) -> list[NED]:

@@ -51,7 +51,7 @@ def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Que
                 break
             if alive is not None:
                 alive.value = clock.now()
-            _drain(maps, inbox, replanner)
+            _drain(maps, inbox, replanner, wait=not replanner.has_work)
             for update in replanner.step(clock.now()):
                 with contextlib.suppress(queue.Full):
                     outbox.put_nowait(update)
@@ -61,12 +61,14 @@ def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Que
         gc.collect()
 
 
-def _drain(maps: mp.Queue, inbox: mp.Queue, replanner: Any) -> None:
-    """Apply every message waiting (blocking briefly for the first control message when no
-    map waits): requests and cancels in order, then the newest progress and map."""
+def _drain(maps: mp.Queue, inbox: mp.Queue, replanner: Any, wait: bool = True) -> None:
+    """Apply every message waiting (with `wait`, blocking briefly for the first control
+    message when no map waits): requests and cancels in order, then the newest progress and
+    map. No wait while work is pending: the replan that follows a brake must not sit out
+    the wait."""
     exports = drain(maps)
     messages = drain(inbox)
-    if not exports and not messages:
+    if wait and not exports and not messages:
         with contextlib.suppress(queue.Empty):
             messages = [inbox.get(timeout=_WAIT_S)] + drain(inbox)
         exports = drain(maps)

@@ -27,6 +27,9 @@ class PlanningPort(Protocol):
     def ready(self, now: float) -> bool: ...
 
 
+_MAX_CHAINED_STEPS = 4  # brake, replan, refine: a bound, should a step leave work forever
+
+
 class InlinePlanning:
     def __init__(self, replanner: Replanner, simulate_compute: bool = False,
                  now: float = 0.0, restart_s: float = 1.0) -> None:
@@ -35,7 +38,7 @@ class InlinePlanning:
         self.replanner = replanner
         self.simulate_compute = simulate_compute
         self._busy_until = -1.0
-        self._pending: list[Update] = []
+        self._pending: list[tuple[float, Update]] = []  # (out from, update)
         self._next_map_s = math.inf
         self.compute_s_total = 0.0
         self.down = False  # a fault: the planner is gone, and says nothing until restarted
@@ -113,22 +116,27 @@ class InlinePlanning:
         free, as the planner process's loop would."""
         if not self._up(now):
             return False
-        if now >= self._busy_until and not self._pending and self.replanner.has_work:
+        if now >= self._busy_until and self.replanner.has_work:
             self._work(now)
-        return bool(self._pending) and now >= self._busy_until
+        return any(at <= now for at, _ in self._pending)
 
     def poll(self, now: float) -> list[Update]:
-        if not self._up(now) or now < self._busy_until:
+        """What is out by `now`: a result goes out when its step ends, as the planner
+        process puts it in its outbox, even while the next step runs."""
+        if not self._up(now):
             return []
-        out, self._pending = self._pending, []
+        out = [u for at, u in self._pending if at <= now]
+        self._pending = [(at, u) for at, u in self._pending if at > now]
         self._work(now)
         if not self.simulate_compute:
-            out, self._pending = out + self._pending, []
+            out, self._pending = out + [u for _, u in self._pending], []
         return out
 
     def _work(self, now: float) -> None:
-        """Run the Replanner once if it is free; with `simulate_compute` it stays busy, and
-        its results wait, for the compute time the work took."""
+        """Run the Replanner if it is free; with `simulate_compute` it stays busy, and each
+        step's results wait, for the compute time the work took. A step that leaves work
+        (the replan after a brake, a refinement) is followed at once by the next, as in the
+        planner process's loop, until the next map is due."""
         if not self._up(now) or now < self._busy_until:
             return
         meter = self.replanner.meter
@@ -136,9 +144,17 @@ class InlinePlanning:
         if self.simulate_compute:
             due = self._next_map_s
             self.replanner.interrupt = lambda: now + meter.now() - started >= due
-        updates = self.replanner.step(now)
-        spent = meter.now() - started
-        self.compute_s_total += spent
+        at = now
+        for _ in range(_MAX_CHAINED_STEPS):
+            began = meter.now()
+            updates = self.replanner.step(at)
+            spent = meter.now() - began
+            self.compute_s_total += spent
+            if self.simulate_compute:
+                at += spent
+            self._pending.extend((at, u) for u in updates)
+            if not (self.simulate_compute and updates and self.replanner.has_work
+                    and at < self._next_map_s):
+                break
         if self.simulate_compute:
-            self._busy_until = now + spent
-        self._pending.extend(updates)
+            self._busy_until = at

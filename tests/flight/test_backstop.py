@@ -1,5 +1,5 @@
-"""The autopilot as a backstop, flown in memory: the straight-line planner (no avoidance of
-ours) flies a mission straight at a wall while the on-board perception streams
+"""The autopilot as a backstop, flown in memory: the straight-line planner, given no map (no
+avoidance of ours), flies a mission straight at a wall while the on-board perception streams
 OBSTACLE_DISTANCE from the simulated D435 to the simulated Copter's simple avoidance.
 
 The companion sends every new sector set of the in-memory perception on its session, as the
@@ -77,6 +77,9 @@ def _fly_at_the_wall(tmp_path: Path, target: str = "position_velocity",
     options = SimOptions(home=HOME, ekf_ready_s=2.0, avoid_enable=True, avoid_margin_m=MARGIN_M,
                          proximity_filter_hz=0.0, **avoid)
     flight = make_flight(config=config, options=options, world=_world(tmp_path))
+    # No map reaches the planner: nothing of ours slows the vehicle for the wall (the speed
+    # cap to seen-free space would), so what stops it, if anything, is the autopilot.
+    flight.onboard.planning.submit_map = lambda export, now: None
     sent = _stream_backstop(flight)
     flight.upload(_items())
     flight.start()

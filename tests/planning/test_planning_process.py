@@ -3,6 +3,7 @@ leak report and no OMPL chatter on stdout."""
 
 from __future__ import annotations
 
+import queue
 import subprocess
 import sys
 import textwrap
@@ -92,3 +93,32 @@ def test_a_crashed_planner_shows_silent_and_restarts() -> None:
     assert result.stdout.split() == ["before", "start", "None", "heard", "True", "dead", "True",
                                      "silent", "True", "again", "True", "stopped", "True"], \
         result.stdout
+
+
+class _Queue:
+    """Empty, and records whether anyone waited on it."""
+
+    def __init__(self) -> None:
+        self.waited = False
+
+    def get_nowait(self):
+        raise queue.Empty
+
+    def get(self, timeout: float):
+        self.waited = True
+        raise queue.Empty
+
+
+class _Replanner:
+    has_work = True
+
+
+def test_the_loop_waits_for_messages_only_when_it_has_no_work() -> None:
+    # After a brake the replan is pending: the loop must plan it, not wait for a message.
+    from avoidd.planning.process import _drain
+
+    maps, inbox = _Queue(), _Queue()
+    _drain(maps, inbox, _Replanner(), wait=False)
+    assert not inbox.waited
+    _drain(maps, inbox, _Replanner(), wait=True)
+    assert inbox.waited
