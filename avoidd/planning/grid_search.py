@@ -26,11 +26,12 @@ _STEPS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-
                    if (i, j, k) != (0, 0, 0)])
 
 
-def grid_path(world: CollisionWorld, start: NED, goal: NED,
-              block_cells: int = BLOCK_CELLS) -> list[NED] | None:
+def grid_path(world: CollisionWorld, start: NED, goal: NED, block_cells: int = BLOCK_CELLS,
+              max_steps: int | None = None) -> list[NED] | None:
     """Start, block centres, goal: a path of neighbouring blocks whose every cell is valid,
-    or None when no such path joins blocks in straight sight of start and goal. Unchecked
-    between the blocks' centres: the caller re-checks (see the module docstring)."""
+    or None when no such path joins blocks in straight sight of start and goal, or when
+    the waves took more than `max_steps` steps between blocks. Unchecked between the
+    blocks' centres: the caller re-checks (see the module docstring)."""
     f = block_cells
     cells, lo = world.surely_valid_cells()
     n = np.array(cells.shape) // f
@@ -54,7 +55,7 @@ def grid_path(world: CollisionWorld, start: NED, goal: NED,
     steps = _STEPS @ strides
     flat = blocks.reshape(-1)
     s_i, g_i = int(ends[0] @ strides), int(ends[1] @ strides)
-    met = _meet(flat, steps, s_i, g_i, world)
+    met = _meet(flat, steps, s_i, g_i, world, max_steps)
     if met is None:
         return None
     from_start, from_goal, where = met
@@ -87,12 +88,13 @@ def grid_path(world: CollisionWorld, start: NED, goal: NED,
     return [start, *points, goal]
 
 
-def _meet(flat: np.ndarray, steps: np.ndarray, a: int, b: int,
-          world: CollisionWorld) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _meet(flat: np.ndarray, steps: np.ndarray, a: int, b: int, world: CollisionWorld,
+          max_steps: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Waves from both ends, the smaller front grown first, until they meet: the steps
     from `a` and from `b` to each block reached, and the blocks where they met; None when a
-    wave dies out first (the ends are not joined). Two waves of half the length reach
-    about half the blocks one wave would in the planning box's flat slab."""
+    wave dies out first (the ends are not joined) or `max_steps` are spent. Two waves of
+    half the length reach about half the blocks one wave would in the planning box's flat
+    slab."""
     levels = [np.full(flat.size, -1, dtype=np.int32) for _ in range(2)]
     levels[0][a] = levels[1][b] = 0
     if a == b:
@@ -100,11 +102,13 @@ def _meet(flat: np.ndarray, steps: np.ndarray, a: int, b: int,
     fronts = [np.array([a]), np.array([b])]
     waves = [0, 0]
     stamp = np.zeros(flat.size, dtype=np.int64)
-    while True:
+    spent = 0
+    while max_steps is None or spent < max_steps:
         k = 0 if len(fronts[0]) <= len(fronts[1]) else 1
         mine, other = levels[k], levels[1 - k]
         nxt = (fronts[k][:, None] + steps[None, :]).reshape(-1)
         world.meter.edges += nxt.size
+        spent += nxt.size
         nxt = nxt[flat[nxt] & (mine[nxt] < 0)]
         if not nxt.size:
             return None
@@ -117,6 +121,7 @@ def _meet(flat: np.ndarray, steps: np.ndarray, a: int, b: int,
         met = nxt[other[nxt] >= 0]
         if met.size:
             return levels[0], levels[1], met
+    return None
 
 
 def _end_block(world: CollisionWorld, blocks: np.ndarray, point: NED, centre, lo: np.ndarray,

@@ -59,6 +59,9 @@ _FEASIBLE_RANGE_M = 2.0
 # A path with the spare voxel this much longer than the straight line is compared with one
 # planned without it.
 _DETOUR = 1.2
+# Steps the grid search on single cells may take (priced like 30 ms of compute; see
+# avoidd.planning.compute.EDGE_S): a 20 x 20 x 4 m box with one wall takes about 6.5 M.
+_FINE_STEPS = 12_000_000
 # How far a start inside the grown obstacles may step out of them (a voxel and a half).
 _STEP_OUT_M = 0.15
 
@@ -205,7 +208,7 @@ class OmplPlanner:
         result = None
         if out is not None:
             began = clock()
-            result = _prefixed(out, self._quick(out[-1], g, padded))
+            result = _prefixed(out, self._quick(out[-1], g, padded, cells=False))
             padded_s += clock() - began
         if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
             result = _shorter(result, self._quick(s, g, world))
@@ -233,12 +236,15 @@ class OmplPlanner:
             return None
         return [s, fixed]
 
-    def _quick(self, s: NED, g: NED, world: CollisionWorld) -> tuple[list[NED], str] | None:
+    def _quick(self, s: NED, g: NED, world: CollisionWorld, cells: bool = True
+               ) -> tuple[list[NED], str] | None:
         """The straight line, else the grid search's path (see grid_search): its path is
-        near the shortest (a bounded wave, no luck involved) and it passes narrow bands."""
+        near the shortest (a bounded wave, no luck involved) and it passes narrow bands.
+        `cells`: search single cells where blocks find nothing (with the spare voxel that
+        is not needed: a gap it passes on cells, the true box passes on blocks)."""
         if world.motion_valid(s, g):
             return [s, g], "straight"
-        guided = self._grid(s, g, world)
+        guided = self._grid(s, g, world, cells)
         return (guided, "grid") if guided is not None else None
 
     def _sampled(self, s: NED, g: NED, world: CollisionWorld,
@@ -285,9 +291,15 @@ class OmplPlanner:
             return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
         return PlanningFailure(NO_PATH_FOUND, f"{self.name} found no path")
 
-    def _grid(self, s: NED, g: NED, world: CollisionWorld) -> list[NED] | None:
-        """The grid search's path (see grid_search), polished, if it checks out."""
+    def _grid(self, s: NED, g: NED, world: CollisionWorld, cells: bool = True
+              ) -> list[NED] | None:
+        """The grid search's path (see grid_search), polished, if it checks out. Where its
+        blocks find none, the cells themselves, within a bound on the search: a start in a
+        pocket of seen-free space (a wall ahead, unseen space beside) often leaves it only
+        through a gap one cell wide, which sampling finds late or not at all."""
         raw = grid_path(world, s, g)
+        if raw is None and cells:
+            raw = grid_path(world, s, g, block_cells=1, max_steps=_FINE_STEPS)
         if raw is None:
             return None
         points = self._polish(raw, world)

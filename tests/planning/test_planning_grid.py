@@ -7,8 +7,11 @@ import math
 import numpy as np
 from planning_scenes import RES, add_box, free_tree, wall_with_gap, world_of
 
+from avoidd.planning.base import Path
 from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.grid_search import BLOCK_CELLS, grid_path
+from avoidd.planning.ompl_planner import OmplPlanner
+from avoidd.planning.settings import PlannerSettings
 from avoidd.planning.smoothing import smooth
 
 START = (0.0, 0.0, -1.5)
@@ -90,3 +93,19 @@ def test_counts_its_work_on_the_meter():
     assert world.meter.cells - cells >= world.surely_valid_cells()[0].size
     # Every block reached tries its 26 neighbours.
     assert world.meter.edges - edges >= 26 * (6.0 / (BLOCK_CELLS * RES))
+
+
+def test_a_gap_only_single_cells_pass_is_found_on_cells():
+    # 1.2 m: the box (yaw-free, 1.13 m) has one cell to spare, so no 2-cell block is valid.
+    world = world_of(wall_with_gap(gap=(1.5, 2.7)), START, GOAL)
+    assert grid_path(world, START, GOAL) is None
+    assert grid_path(world, START, GOAL, block_cells=1, max_steps=1000) is None  # bounded
+    raw = grid_path(world, START, GOAL, block_cells=1)
+    assert raw is not None
+    path = smooth(raw, world.motion_valid)
+    assert world.path_valid(path)
+    assert 1.5 < _crossing_east(path) < 2.7
+    # The planner falls back to it before any sampling.
+    planned = OmplPlanner(PlannerSettings()).plan(START, GOAL, world, 0.08)
+    assert isinstance(planned, Path) and planned.source == "grid", planned
+    assert world.path_valid(planned.points)
