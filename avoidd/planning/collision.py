@@ -12,6 +12,10 @@ Conservative by construction: touching a voxel counts, a cell is blocked if a bo
 anywhere in it (or half a motion-check step beyond) would touch, so states between the
 samples of a checked motion are covered too, at the price of being up to a voxel more
 cautious than exact geometry (fcl).
+The planner's drone may take any yaw (it turns along its path), so with `round_xy` its
+footprint is the disc it sweeps, an upright cylinder, not the square around that disc: the
+square's corners cost a cell of room on diagonals (0.14 m at 45 degrees, 0.1 m a side in the
+narrow corridor's 30-degree bend, which is 2 m wide for a 1.13 m disc).
 Within `near_radius_m` of the vehicle (its stopping distance plus a margin) the box must touch
 only seen-free voxels: the planner never routes through unseen space it could not stop short
 of. Farther out unknown is allowed, because the path is re-checked as the camera sees more.
@@ -135,6 +139,38 @@ def _dilate_valid(mask: np.ndarray, reach: np.ndarray) -> np.ndarray:
         if r > 0:
             mask = _window_any(mask, 2 * int(r) + 1, axis)
     return mask
+
+
+@lru_cache(maxsize=32)
+def _disc_rectangles(radius_cells: float, reach: int) -> tuple[tuple[int, int], ...]:
+    """The voxels a disc of `radius_cells` centred anywhere in a cell can touch, as a union
+    of centred rectangles (half widths across x and y): offset (i, j) is touched when the
+    gap between the cell and that voxel, max(0, |i| - 1) and max(0, |j| - 1) cells, is
+    within the radius. Each rectangle dilates in two separable passes."""
+    def gap(k: int) -> int:
+        return max(0, k - 1)
+
+    widths = [max(j for j in range(reach + 1)
+                  if gap(i) ** 2 + gap(j) ** 2 <= radius_cells ** 2 + 1e-9)
+              for i in range(reach + 1)]
+    return tuple((i, w) for i, w in enumerate(widths)
+                 if i == reach or widths[i + 1] < w)
+
+
+def _dilate_round(mask: np.ndarray, radius_cells: float, reach: np.ndarray) -> np.ndarray:
+    """As `_dilate_valid` for an upright cylinder of `radius_cells` across and `reach[2]`
+    cells up and down (reach[0] == reach[1] cells across bound the disc): the footprint of
+    a box that may take any yaw, without the square's corners (0.15 m less reach at 45
+    degrees for the default drone box)."""
+    r, rz = int(reach[0]), int(reach[2])
+    if rz > 0:
+        mask = _window_any(mask, 2 * rz + 1, 2)
+    n0, n1 = mask.shape[0] - 2 * r, mask.shape[1] - 2 * r
+    out = np.zeros((n0, n1, mask.shape[2]), dtype=bool)
+    for a, w in _disc_rectangles(radius_cells, r):
+        part = _window_any(_window_any(mask, 2 * a + 1, 0), 2 * w + 1, 1) if a or w else mask
+        out |= part[r - a:r - a + n0, r - w:r - w + n1]
+    return out
 
 
 @lru_cache(maxsize=32)
@@ -323,7 +359,7 @@ class CollisionWorld:
                near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
                near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
                map_t_s: float = 0.0, check_step_m: float = 0.05,
-               meter: WallMeter | None = None) -> CollisionWorld:
+               meter: WallMeter | None = None, round_xy: bool = False) -> CollisionWorld:
         res = resolution_m
         meter = meter or WallMeter()
         h = np.asarray(half_extents, float).reshape(3)
@@ -332,8 +368,13 @@ class CollisionWorld:
         c_lo = np.floor(bounds.lo / res).astype(np.int64)
         c_hi = np.floor(bounds.hi / res).astype(np.int64)
         occupied = leaves.rasterise(c_lo - reach, c_hi + reach, only_occupied=True)
-        blocked = _Grid(_dilate_valid(occupied, reach), c_lo)
-        meter.cells += occupied.size
+        if round_xy:
+            radius = (h[0] + check_step_m / 2) / res
+            blocked = _Grid(_dilate_round(occupied, radius, reach), c_lo)
+            meter.cells += occupied.size * len(_disc_rectangles(radius, int(reach[0])))
+        else:
+            blocked = _Grid(_dilate_valid(occupied, reach), c_lo)
+            meter.cells += occupied.size
         meter.leaves += len(leaves.occupied)
         near = None
         center = None

@@ -204,11 +204,14 @@ class Replanner:
 
     def _collision_world(self, export: MapExport, bounds: Bounds, near_center: np.ndarray,
                          near_radius_m: float) -> CollisionWorld:
+        """The drone box at any yaw is the disc it sweeps (`round_xy`), of the yaw-free
+        half extents' radius."""
         s = self.settings
         return CollisionWorld.from_export(
             export, bounds=bounds, half_extents=np.asarray(s.planner.half_extents_yawfree),
             near_half_extents=_yawfree(s.airframe_half_m), near_center=near_center,
-            near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter)
+            near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter,
+            round_xy=True)
 
     def _recheck(self, leg: _Leg, now: float, fresh_map: bool) -> list[Update]:
         assert leg.path is not None

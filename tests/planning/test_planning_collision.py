@@ -100,6 +100,25 @@ def test_valid_states_are_collision_free_for_fcl_at_any_yaw(dense):
         assert not yawfree.collides(p), p
 
 
+def test_the_round_footprint_is_collision_free_for_fcl_at_every_yaw(dense):
+    # round_xy: the disc the drone box sweeps as it turns, not the square around it.
+    m, export, square = dense
+    world = CollisionWorld.from_export(export, bounds=bounds_around(DENSE_VEHICLE),
+                                       half_extents=HALF, near_center=DENSE_VEHICLE,
+                                       near_radius_m=NEAR_M, round_xy=True)
+    drone = FclBoxChecker(fcl_octree(m.snapshot(1.5)), DRONE_HALF)
+    rng = np.random.default_rng(6)
+    points = rng.uniform(world.bounds.lo, world.bounds.hi, (20000, 3))
+    valid, valid_square = world.valid(points), square.valid(points)
+    assert not np.any(valid_square & ~valid)  # the disc lies inside the square
+    gained = points[valid & ~valid_square]
+    assert len(gained) > 20  # ... and leaves room the square's corners took
+    yaws = np.linspace(0.0, np.pi / 2, 7)
+    for p in np.vstack([gained, points[valid][:400]]):
+        for yaw in yaws:
+            assert not drone.collides(p, yaw), (p, yaw)
+
+
 def test_valid_near_the_vehicle_means_seen_free_for_the_map(dense):
     """Inside the near radius a valid state's box touches seen-free voxels only (the
     vehicle's own box excepted: it counts as seen-free)."""
