@@ -446,6 +446,7 @@ class MissionSequencer:
         if leg.follower is None:
             self._wait_for_path(leg, here, now)
             return False
+        self._tell_link_speed()
         speed = self._flight_speed()
         leg.follower.set_speed(speed)
         sp = leg.follower.step(here, dt)
@@ -464,14 +465,21 @@ class MissionSequencer:
         """The speed asked for, capped on a slow link: every pose arrives late and every
         setpoint acts late, so the vehicle is a round trip further on than anything the
         daemon sees or sends assumes; `latency_budget_m` bounds that distance."""
+        return min(self.speed_m_s, self._link_cap_m_s())
+
+    def _link_cap_m_s(self) -> float:
         budget, rtt = self.settings.latency_budget_m, self.link_rtt_s
-        cap = math.inf if budget <= 0 or rtt is None or rtt <= 0 else budget / rtt
+        return math.inf if budget <= 0 or rtt is None or rtt <= 0 else budget / rtt
+
+    def _tell_link_speed(self) -> None:
+        """The GCS hears when the slow-link cap starts and ends to bind, once each."""
+        cap = self._link_cap_m_s()
         slow = cap < self.speed_m_s
         if slow != self._slow_link_told:
             self._slow_link_told = slow
-            self.port.statustext(f"slow link ({rtt:.2f} s round trip): speed {cap:.1f} m/s"
-                                 if slow else "link fast again: full speed", WARNING)
-        return min(self.speed_m_s, cap)
+            self.port.statustext(f"slow link ({self.link_rtt_s:.2f} s round trip): speed "
+                                 f"{cap:.1f} m/s" if slow else "link fast again: full speed",
+                                 WARNING)
 
     def _wait_for_path(self, leg: _Leg, here: NED, now: float) -> None:
         self._hold(here, now, face=leg.goal)
