@@ -206,11 +206,16 @@ class OmplPlanner:
         out = self._roomy_start(s, g, world)
         padded_s = 0.0
         result = None
+
+        def wanting(found: tuple[list[NED], str] | None) -> bool:
+            """No path yet, or one the true box may clearly beat (see `_DETOUR`)."""
+            return found is None or _length(found[0]) > _DETOUR * math.dist(s, g)
+
         if out is not None:
             began = clock()
             result = _prefixed(out, self._quick(out[-1], g, padded, cells=False))
             padded_s += clock() - began
-        if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
+        if wanting(result):
             result = _shorter(result, self._quick(s, g, world))
         if result is not None:
             return result, padded_s
@@ -218,7 +223,7 @@ class OmplPlanner:
             began = clock()
             result = _prefixed(out, self._sampled(out[-1], g, padded, (t0 + feasible_end) / 2))
             padded_s += clock() - began
-        if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
+        if wanting(result):
             result = _shorter(result, self._sampled(s, g, world, feasible_end))
         return result, padded_s
 
