@@ -160,8 +160,8 @@ def _disc_rectangles(radius_cells: float, reach: int) -> tuple[tuple[int, int], 
 def _dilate_round(mask: np.ndarray, radius_cells: float, reach: np.ndarray) -> np.ndarray:
     """As `_dilate_valid` for an upright cylinder of `radius_cells` across and `reach[2]`
     cells up and down (reach[0] == reach[1] cells across bound the disc): the footprint of
-    a box that may take any yaw, without the square's corners (0.15 m less reach at 45
-    degrees for the default drone box)."""
+    a box that may take any yaw, without the square's corners (a cell less reach on the
+    diagonal, 0.14 m at 45 degrees, for the default drone box)."""
     r, rz = int(reach[0]), int(reach[2])
     if rz > 0:
         mask = _window_any(mask, 2 * rz + 1, 2)
