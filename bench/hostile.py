@@ -43,7 +43,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.app import Daemon  # noqa: E402
 from avoidd.config import check_config_main, default_config  # noqa: E402
-from avoidd.geo import ned_to_geo  # noqa: E402
 from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mavlink.link_url import parse_link_url  # noqa: E402
@@ -52,14 +51,12 @@ from avoidd.mavlink.signing import SIGNING_EPOCH_S, TICKS_PER_S  # noqa: E402
 from avoidd.mavlink.transport import UdpLink  # noqa: E402
 from avoidd.mission.items import MissionItem  # noqa: E402
 from avoidd.mission.wpl import read_wpl  # noqa: E402
+from avoidd.sim.crafted import LinkAttack, heartbeat, home_item, item_at, takeoff_item  # noqa: E402
 from avoidd.sim.in_memory import Flight, make_flight  # noqa: E402
-from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.ports import free_port  # noqa: E402
 from avoidd.systemd_notify import Notifier  # noqa: E402
 
 DEMO = Path(__file__).resolve().parents[1] / "missions" / "demo.waypoints"
-REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-WP = mavlink.MAV_CMD_NAV_WAYPOINT
 KEY = bytes(range(32))
 HOLD_DUE_S = 0.5
 HOLD_NEAR_M = 1.5
@@ -77,34 +74,9 @@ class Result:
 
 # -- helpers ---------------------------------------------------------------------------------
 
-def _at(seq: int, north: float, east: float, alt: float, command: int = WP) -> MissionItem:
-    geo = ned_to_geo(SimOptions().home, north, east, 0.0)
-    return MissionItem(seq, REL, command, x=round(geo.lat_deg * 1e7),
-                       y=round(geo.lon_deg * 1e7), z=alt)
-
-
-def _home() -> MissionItem:
-    home = SimOptions().home
-    return MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP, x=round(home.lat_deg * 1e7),
-                       y=round(home.lon_deg * 1e7), z=home.alt_m)
-
-
-def _takeoff(seq: int = 1) -> MissionItem:
-    return MissionItem(seq, REL, mavlink.MAV_CMD_NAV_TAKEOFF, z=5.0)
-
-
-def _heartbeat(codec: Codec, mode: int = CopterMode.GUIDED, armed: bool = True) -> bytes:
-    flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if armed:
-        flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return codec.encode(codec.mav.heartbeat_encode(
-        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, flags, mode,
-        mavlink.MAV_STATE_ACTIVE))
-
-
 def _junk(rng: int) -> list[bytes]:
     """Random, truncated, bad-CRC and foreign frames, and commands from a foreign system."""
-    good = _heartbeat(Codec(1, 1))
+    good = heartbeat(Codec(1, 1))
     bad_crc = good[:-2] + bytes([good[-2] ^ 0x55, good[-1]])
     foreign = Codec(42, 1)
     command = foreign.encode(foreign.mav.command_long_encode(
@@ -112,7 +84,7 @@ def _junk(rng: int) -> list[bytes]:
     out = []
     for i in range(rng):
         out += [os.urandom(1 + (i * 37) % 600), good[: 1 + i % (len(good) - 1)], bad_crc,
-                _heartbeat(foreign, armed=False), command, b"\xfd" * (i % 300 + 1)]
+                heartbeat(foreign, armed=False), command, b"\xfd" * (i % 300 + 1)]
     return out
 
 
@@ -219,43 +191,20 @@ async def _loopback(signing: bool, attacker_first: bool, tmp: Path) -> tuple[int
     link = UdpLink(parse_link_url(link_cfg.url))
     daemon = Daemon(config, link=link, notifier=Notifier(None))
     task = asyncio.create_task(daemon.run())
-    ap = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    for s in (ap, attacker):
-        s.bind(("127.0.0.1", 0))
-        s.setblocking(False)
-    target = ("127.0.0.1", port)
-    hostile = _junk(3) + [_heartbeat(c, armed=False) for c in spoofers]
+    rig = LinkAttack(port)
+    hostile = _junk(3) + [heartbeat(c, armed=False) for c in spoofers]
     if attacker_first and not signing:  # a HEARTBEAT spoofed as system 1 would be adopted
         hostile = hostile[:-1]
     await asyncio.sleep(0.2)
     if attacker_first:
-        for data in hostile * 3:
-            attacker.sendto(data, target)
+        rig.hostile(hostile * 3)
         await asyncio.sleep(0.3)
-    at_attacker = at_autopilot = 0
-
-    def drain(s: socket.socket) -> int:
-        n = 0
-        with contextlib.suppress(BlockingIOError):
-            while True:
-                s.recv(65536)
-                n += 1
-        return n
-
-    for _ in range(30):
-        ap.sendto(_heartbeat(autopilot), target)
-        for data in hostile:
-            attacker.sendto(data, target)
-        await asyncio.sleep(0.05)
-        at_attacker += drain(attacker)
-        at_autopilot += drain(ap)
+    await rig.rounds(autopilot, hostile)
     daemon.stop_requested.set()
     await task
-    at_attacker += drain(attacker)
-    ap.close()
-    attacker.close()
-    return at_attacker, at_autopilot
+    rig.count()
+    rig.close()
+    return rig.at_attacker, rig.at_autopilot
 
 
 def _link_probe(signing: bool, attacker_first: bool) -> Callable[[Result], None]:
@@ -288,7 +237,7 @@ def _spoofed_disarm(r: Result) -> None:
     f, rec = _past_item_2()
     seq = f.companion.sequencer
     index = seq.index
-    f.companion.receive(_heartbeat(Codec(1, 1), armed=False), f.harness.now)
+    f.companion.receive(heartbeat(Codec(1, 1), armed=False), f.harness.now)
     f.companion._next_tick_s = f.harness.now
     out = Codec(255, 190).decode(f.companion.poll(f.harness.now))
     told = [m.text for m in out if m.get_type() == "STATUSTEXT"]
@@ -305,7 +254,7 @@ def _mode_flapping(r: Result) -> None:
     spoof = Codec(1, 1)
     for i in range(30):
         mode = CopterMode.LOITER if i % 2 == 0 else CopterMode.GUIDED
-        f.companion.receive(_heartbeat(spoof, mode), f.harness.now)
+        f.companion.receive(heartbeat(spoof, mode), f.harness.now)
         f.harness.run_for(0.05)
     f.fly_to_end()
     texts = f.texts()
@@ -337,12 +286,13 @@ def _mission_probe(items_of: Callable[[], list[MissionItem]], expect: str, *,
 
 
 def _replaced_mid_flight(r: Result) -> None:
-    f, rec = _flying([_home(), _takeoff(), _at(2, 40.0, 0.0, 5.0), _at(3, 0.0, 0.0, 5.0)])
+    f, rec = _flying([home_item(), takeoff_item(), item_at(2, 40.0, 0.0, 5.0),
+                      item_at(3, 0.0, 0.0, 5.0)])
     h = f.harness
     if not h.run_until(lambda: f.sim.truth.vn_m_s > 2.5, 60):
         raise AssertionError("never cruised")
-    jump = dataclasses.replace(_at(1, 40.0, 0.0, 5.0), command=mavlink.MAV_CMD_DO_JUMP)
-    f.gcs.upload_mission([_home(), jump, dataclasses.replace(jump, seq=2)], h.now)
+    jump = dataclasses.replace(item_at(1, 40.0, 0.0, 5.0), command=mavlink.MAV_CMD_DO_JUMP)
+    f.gcs.upload_mission([home_item(), jump, dataclasses.replace(jump, seq=2)], h.now)
     text = "avoidd: mission finished, holding position"
     h.run_until(lambda: text in f.texts(), 15)
     told = next((t for t, _, _, _, x in f.gcs.statustexts if x == text), None)
@@ -359,23 +309,23 @@ def _replaced_mid_flight(r: Result) -> None:
 
 
 def _nan_item() -> list[MissionItem]:
-    return [_home(), _takeoff(), dataclasses.replace(_at(2, 5.0, 0.0, 5.0), z=math.nan),
-            _at(3, 5.0, 5.0, 5.0)]
+    return [home_item(), takeoff_item(), dataclasses.replace(item_at(2, 5.0, 0.0, 5.0), z=math.nan),
+            item_at(3, 5.0, 5.0, 5.0)]
 
 
 def _out_of_range() -> list[MissionItem]:
-    return [_home(), _takeoff(), dataclasses.replace(_at(2, 5.0, 0.0, 5.0), x=950_000_000)]
+    far = dataclasses.replace(item_at(2, 5.0, 0.0, 5.0), x=950_000_000)
+    return [home_item(), takeoff_item(), far]
 
 
 def _thousand() -> list[MissionItem]:
-    return [_home(), _takeoff()] + [_at(i, 2.0 * math.cos(i), 2.0 * math.sin(i), 5.0)
+    return [home_item(), takeoff_item()] + [item_at(i, 2.0 * math.cos(i), 2.0 * math.sin(i), 5.0)
                                     for i in range(2, 1000)]
 
 
 def _unsupported() -> list[MissionItem]:
-    return [_home(), _takeoff(),
-            dataclasses.replace(_at(2, 5.0, 0.0, 5.0), command=mavlink.MAV_CMD_NAV_LOITER_TURNS),
-            _at(3, 5.0, 5.0, 5.0)]
+    turns = dataclasses.replace(item_at(2, 5.0, 0.0, 5.0), command=mavlink.MAV_CMD_NAV_LOITER_TURNS)
+    return [home_item(), takeoff_item(), turns, item_at(3, 5.0, 5.0, 5.0)]
 
 
 # -- config probes ---------------------------------------------------------------------------
@@ -477,12 +427,12 @@ def probes(quick: bool) -> dict[str, Callable[[Result], None]]:
         "link junk before the autopilot is heard, signing off":
             _link_probe(signing=False, attacker_first=True),
         "mission far (50 km)": _mission_probe(
-            lambda: [_home(), _takeoff(), _at(2, 50_000.0, 0.0, 5.0)],
+            lambda: [home_item(), takeoff_item(), item_at(2, 50_000.0, 0.0, 5.0)],
             "mission refused: item 2 is 50000 m from home"),
         "mission high (900 m)": _mission_probe(
-            lambda: [_home(), _takeoff(), _at(2, 5.0, 0.0, 900.0)],
+            lambda: [home_item(), takeoff_item(), item_at(2, 5.0, 0.0, 900.0)],
             "mission refused: item 2 at 900 m is above"),
-        "mission empty (home only)": _mission_probe(lambda: [_home()],
+        "mission empty (home only)": _mission_probe(lambda: [home_item()],
                                                     "mission loaded: 0 items", fly_s=5.0),
         "mission NaN altitude": _mission_probe(_nan_item, "skipping item 2", direct=True),
         "mission latitude out of range": _mission_probe(_out_of_range, "skipping item 2",

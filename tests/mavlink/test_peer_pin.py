@@ -14,11 +14,12 @@ import pytest
 
 from avoidd.app import Daemon
 from avoidd.config import default_config
-from avoidd.mavlink.codec import Codec, mavlink
+from avoidd.mavlink.codec import Codec
 from avoidd.mavlink.intake import Intake
 from avoidd.mavlink.link_url import parse_link_url
 from avoidd.mavlink.signing import SIGNING_EPOCH_S, TICKS_PER_S
 from avoidd.mavlink.transport import UdpLink
+from avoidd.sim.crafted import LinkAttack, drain, heartbeat, loopback_socket
 from avoidd.sim.ports import free_port
 from avoidd.systemd_notify import Notifier
 
@@ -29,41 +30,18 @@ def _now_ticks() -> int:
     return int((time.time() - SIGNING_EPOCH_S) * TICKS_PER_S)
 
 
-def _heartbeat(codec: Codec) -> bytes:
-    return codec.encode(codec.mav.heartbeat_encode(
-        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 4,
-        mavlink.MAV_STATE_STANDBY))
-
-
 def _hostile_datagrams(signing: bool) -> list[bytes]:
     """What an attacker at another address sends: every kind the daemon must not follow."""
     spoof = Codec(1, 1)  # the autopilot's own system and component, unsigned
-    good = bytearray(_heartbeat(spoof))
+    good = bytearray(heartbeat(spoof, armed=False))
     bad_crc = bytes(good[:-2]) + bytes([good[-2] ^ 0xFF, good[-1]])
-    foreign = _heartbeat(Codec(42, 1))
+    foreign = heartbeat(Codec(42, 1), armed=False)
     out = [os.urandom(300), bad_crc, foreign, bytes(good), bytes(good[:7])]
     if signing:
         wrong_key = Codec(1, 1)
         wrong_key.enable_signing(bytes(32), 0, _now_ticks())
-        out.append(_heartbeat(wrong_key))
+        out.append(heartbeat(wrong_key, armed=False))
     return out
-
-
-def _sock() -> socket.socket:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.setblocking(False)
-    return s
-
-
-def _drain(s: socket.socket) -> int:
-    n = 0
-    while True:
-        try:
-            s.recv(65536)
-        except BlockingIOError:
-            return n
-        n += 1
 
 
 async def _fly(signing: bool, tmp_path, attacker_first: bool) -> tuple[int, int, UdpLink]:
@@ -84,27 +62,17 @@ async def _fly(signing: bool, tmp_path, attacker_first: bool) -> tuple[int, int,
     link = UdpLink(parse_link_url(link_cfg.url))
     daemon = Daemon(config, link=link, notifier=Notifier(None))
     task = asyncio.create_task(daemon.run())
-    ap, attacker = _sock(), _sock()
-    target = ("127.0.0.1", port)
+    rig = LinkAttack(port)
     await asyncio.sleep(0.3)
     if attacker_first:  # before the autopilot is heard: nothing may pin the attacker
-        for data in _hostile_datagrams(signing) * 5:
-            attacker.sendto(data, target)
+        rig.hostile(_hostile_datagrams(signing) * 5)
         await asyncio.sleep(0.3)
-    at_attacker = at_autopilot = 0
-    for _ in range(30):
-        ap.sendto(_heartbeat(autopilot), target)
-        for data in _hostile_datagrams(signing):
-            attacker.sendto(data, target)
-        await asyncio.sleep(0.05)
-        at_attacker += _drain(attacker)
-        at_autopilot += _drain(ap)
+    await rig.rounds(autopilot, _hostile_datagrams(signing), armed=False)
     daemon.stop_requested.set()
     await task
-    at_attacker += _drain(attacker)
-    ap.close()
-    attacker.close()
-    return at_attacker, at_autopilot, link
+    rig.count()
+    rig.close()
+    return rig.at_attacker, rig.at_autopilot, link
 
 
 @pytest.mark.parametrize("signing", [False, True])
@@ -160,7 +128,7 @@ def test_a_truncated_datagram_does_not_eat_the_next_ones_frame():
     autopilot's next HEARTBEAT (stream links keep the partial frame, as they must)."""
     from avoidd.mavlink.session import CompanionSession, SessionSettings
 
-    good = _heartbeat(Codec(1, 1))
+    good = heartbeat(Codec(1, 1), armed=False)
     for whole, heard in ((True, True), (False, False)):
         session = CompanionSession(SessionSettings(), now=0.0)
         session.whole_frames = whole
@@ -182,22 +150,22 @@ def test_after_a_link_timeout_the_autopilot_is_found_at_its_new_address():
         link = UdpLink(parse_link_url(config.link.url))
         daemon = Daemon(config, link=link, notifier=Notifier(None))
         task = asyncio.create_task(daemon.run())
-        old, new = _sock(), _sock()
+        old, new = loopback_socket(), loopback_socket()
         target, ap = ("127.0.0.1", port), Codec(1, 1)
         await asyncio.sleep(0.2)
         for _ in range(10):
-            old.sendto(_heartbeat(ap), target)
+            old.sendto(heartbeat(ap, armed=False), target)
             await asyncio.sleep(0.05)
         for _ in range(10):  # too early: the link has not timed out
-            new.sendto(_heartbeat(ap), target)
+            new.sendto(heartbeat(ap, armed=False), target)
             await asyncio.sleep(0.05)
-        early = _drain(new)
+        early = drain(new)
         await asyncio.sleep(config.link.heartbeat_timeout_s + 0.3)
-        _drain(old)
+        drain(old)
         for _ in range(10):
-            new.sendto(_heartbeat(ap), target)
+            new.sendto(heartbeat(ap, armed=False), target)
             await asyncio.sleep(0.05)
-        at_new, at_old = _drain(new), _drain(old)
+        at_new, at_old = drain(new), drain(old)
         daemon.stop_requested.set()
         await task
         old.close()

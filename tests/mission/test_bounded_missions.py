@@ -10,36 +10,14 @@ import math
 import pytest
 
 from avoidd.config import default_config
-from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.session import _plan_of
 from avoidd.mavlink.setpoints import Setpoint
-from avoidd.mission.items import MissionItem
 from avoidd.mission.sequencer import MissionSequencer, SequencerSettings
 from avoidd.mission.steps import Bounds, MissionError, Takeoff, Waypoint, check_bounds
 from avoidd.safety.fence import autopilot_fence
+from avoidd.sim.crafted import home_item, item_at, takeoff_item
 from avoidd.sim.in_memory import make_flight
-from avoidd.sim.options import SimOptions
-
-REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-WP = mavlink.MAV_CMD_NAV_WAYPOINT
-
-
-def _at(seq: int, north: float, east: float, alt: float, command: int = WP) -> MissionItem:
-    geo = ned_to_geo(SimOptions().home, north, east, 0.0)
-    return MissionItem(seq, REL, command, x=round(geo.lat_deg * 1e7),
-                       y=round(geo.lon_deg * 1e7), z=alt)
-
-
-def _home() -> MissionItem:
-    home = SimOptions().home
-    return MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP, x=round(home.lat_deg * 1e7),
-                       y=round(home.lon_deg * 1e7), z=home.alt_m)
-
-
-def _takeoff(seq: int = 1, alt: float = 5.0) -> MissionItem:
-    return MissionItem(seq, REL, mavlink.MAV_CMD_NAV_TAKEOFF, z=alt)
-
 
 BOUNDS = Bounds(home=(0.0, 0.0, 0.0), max_leg_m=300.0, ceiling_m=30.0, radius_m=None)
 
@@ -109,7 +87,8 @@ def test_every_setpoint_stays_inside_the_fence_and_the_ceiling():
 
 def test_a_50_km_waypoint_refuses_the_mission_once_and_nothing_flies():
     f = make_flight()
-    f.upload([_home(), _takeoff(), _at(2, 50_000.0, 0.0, 5.0), _at(3, 0.0, 0.0, 5.0)])
+    f.upload([home_item(), takeoff_item(), item_at(2, 50_000.0, 0.0, 5.0),
+              item_at(3, 0.0, 0.0, 5.0)])
     f.gcs.set_mode(4, f.harness.now)  # GUIDED
     f.harness.run_for(12.0)  # two mission refreshes
     refused = [t for t in f.texts() if "refused" in t]
@@ -120,7 +99,7 @@ def test_a_50_km_waypoint_refuses_the_mission_once_and_nothing_flies():
 
 def test_a_home_only_mission_is_announced_once():
     f = make_flight()
-    f.upload([_home()])
+    f.upload([home_item()])
     f.harness.run_for(3.0)
     assert f.texts().count("avoidd: mission loaded: 0 items") == 1
 
@@ -129,7 +108,8 @@ def test_a_nan_item_is_the_same_mission_on_every_download():
     """NaN != NaN: compared as dataclasses, an item with a NaN altitude made every refresh
     a changed mission, and every change re-announced its skips (the simulator refuses NaN
     uploads, so the comparison is tested where it is made)."""
-    items = (_home(), _takeoff(), dataclasses.replace(_at(2, 5.0, 0.0, 5.0), z=math.nan))
+    nan = dataclasses.replace(item_at(2, 5.0, 0.0, 5.0), z=math.nan)
+    items = (home_item(), takeoff_item(), nan)
     again = tuple(dataclasses.replace(item) for item in items)
     assert _plan_of(items) == _plan_of(again)
     moved = again[:2] + (dataclasses.replace(again[2], x=again[2].x + 10),)
@@ -142,12 +122,12 @@ def test_a_mission_emptied_mid_leg_holds_where_the_vehicle_is(target):
     config = dataclasses.replace(config, guidance=dataclasses.replace(config.guidance,
                                                                       target=target))
     f = make_flight(config=config)
-    f.upload([_home(), _takeoff(), _at(2, 40.0, 0.0, 5.0), _at(3, 0.0, 0.0, 5.0)])
+    f.upload([home_item(), takeoff_item(), item_at(2, 40.0, 0.0, 5.0), item_at(3, 0.0, 0.0, 5.0)])
     f.start()
     h = f.harness
     assert h.run_until(lambda: f.sim.truth.vn_m_s > 2.5, 60)  # cruising north
-    unflyable = dataclasses.replace(_at(2, 40.0, 0.0, 5.0), command=mavlink.MAV_CMD_DO_JUMP)
-    f.gcs.upload_mission([_home(), dataclasses.replace(unflyable, seq=1),
+    unflyable = dataclasses.replace(item_at(2, 40.0, 0.0, 5.0), command=mavlink.MAV_CMD_DO_JUMP)
+    f.gcs.upload_mission([home_item(), dataclasses.replace(unflyable, seq=1),
                           dataclasses.replace(unflyable, seq=2)], h.now)
     assert h.run_until(lambda: "avoidd: mission finished, holding position" in f.texts(), 15)
     finished = f.sim.truth

@@ -11,19 +11,11 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.sequencer import DISARM_CONFIRM_S, Phase
 from avoidd.mission.wpl import read_wpl
 from avoidd.sim.autopilot import FORCE_DISARM_MAGIC
+from avoidd.sim.crafted import heartbeat
 from avoidd.sim.in_memory import make_flight
 
 DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.waypoints"
 SPOOF = Codec(1, 1)  # the autopilot's own system and component
-
-
-def _heartbeat(mode: int, armed: bool) -> bytes:
-    flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if armed:
-        flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    return SPOOF.encode(SPOOF.mav.heartbeat_encode(
-        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, flags, mode,
-        mavlink.MAV_STATE_ACTIVE))
 
 
 def _past_item_2():
@@ -38,7 +30,7 @@ def test_one_spoofed_disarm_in_flight_does_not_reset_the_mission():
     f = _past_item_2()
     h, seq = f.harness, f.companion.sequencer
     index = seq.index
-    f.companion.receive(_heartbeat(CopterMode.GUIDED, armed=False), h.now)
+    f.companion.receive(heartbeat(SPOOF, CopterMode.GUIDED, armed=False), h.now)
     f.companion._next_tick_s = h.now  # a tick sees the disarm before the next real HEARTBEAT
     out = Codec(255, 190).decode(f.companion.poll(h.now))
     assert seq.phase == Phase.ACTIVE and seq.index == index
@@ -70,7 +62,7 @@ def test_mode_flapping_pauses_once_and_resumes_once():
     h = f.harness
     for i in range(30):  # 1.5 s of LOITER and GUIDED alternating, every 50 ms
         mode = CopterMode.LOITER if i % 2 == 0 else CopterMode.GUIDED
-        f.companion.receive(_heartbeat(mode, armed=True), h.now)
+        f.companion.receive(heartbeat(SPOOF, mode, armed=True), h.now)
         h.run_for(0.05)
     f.fly_to_end()
     texts = f.texts()
