@@ -5,20 +5,29 @@ The octree has no notion of motion: a person walking across the path is a blob o
 voxels that appears ahead of where it was and clears behind it as rays see through. On each
 map update the occupied voxels between the floor and a few metres up are projected onto a
 ground grid and split into blobs of touching cells; a blob small enough to be a person or a
-vehicle is matched to the track whose predicted centre is nearest, and the track's velocity
-is the smoothed motion of the blob's box: per axis, the side that moved where the other
-stayed, both sides' mean where both moved one way, none where they moved apart (a blob seen
-growing both ways is being discovered, not moving). A track that has moved the same way fast enough
-for a few updates is a mover. The planner treats the space a mover sweeps over the next
-`horizon_s` as occupied, grown by the track's uncertainty, so a path passes behind a crossing
-person rather than in front of it, and the path's re-check brakes once the predicted sweep
-reaches the path, before the person does.
+vehicle is associated with the track whose predicted box is nearest (nearest pairs first,
+within a gate), and each track follows a constant-velocity model fitted by least squares to
+its box's leading edge over the last `_WINDOW_S`. A track that has moved the same way fast
+enough over a few updates is a mover. The planner treats the space a mover sweeps over the
+next `horizon_s` as occupied, grown by the track's uncertainty (more along its motion than
+across it), so a path passes behind a crossing person rather than in front of it, and the
+path's re-check brakes once the predicted sweep reaches the path, before the person does.
 
-Blobs rather than voxels: a voxel turns occupied and clears over several frames (log-odds),
-so its own history says little about speed, while a blob's edges move with the obstacle. The
-leading edge rather than the centre: the voxels a mover leaves behind stay occupied until
-rays have crossed them a few times (about 0.6 s at 15 frames a second), so a car's blob
-first grows forward with a trail that stays put, and its centre moves at half its speed.
+Map deltas rather than the depth frames' foreground: the planner, which needs the
+prediction, receives maps, not frames, and a frame sees a mover only while it is in the
+camera's 90-degree view; the map keeps what went out of view. Blobs rather than voxels: a
+voxel turns occupied and clears over several frames (log-odds), so its own history says
+little about speed, while a blob's edges move with the obstacle. The leading edge rather
+than the centre: the voxels a mover leaves behind stay occupied until rays have crossed
+them a few times (about 0.6 s at 15 frames a second), so a car's blob first grows forward
+with a trail that stays put, and its centre moves at half its speed. Per axis the edge that
+moves outward is the leading one; both moving outward is a blob being discovered, not
+moving. A fit over a window rather than update-to-update differences: at 10 maps a second
+a 0.1 m voxel quantises a difference to 1 m/s. Coasting: a mover that walks out of the
+camera's view leaves a blob that no longer changes, which says nothing about where it is,
+so a track whose box stops changing keeps its velocity for `_COAST_S` (with uncertainty
+growing) instead of being read as having stopped; a person who really stopped is treated
+as walking on for that long, which errs on the safe side.
 Sans-I/O: the map's occupied leaves and its time in, movers and predicted voxels out.
 """
 
@@ -35,24 +44,24 @@ _MIN_ALT_M = 0.3  # below: the floor, which would join every blob into one
 _MAX_ALT_M = 4.0
 _MAX_SIZE_M = 5.0  # blobs longer are structures, not movers (a car is 4.5 m)
 _MIN_CELLS = 2
-_GATE_M = 0.6  # a blob this far from a track's predicted centre (plus its motion) is new
-_SMOOTHING = 0.5
-_MIN_SPEED_M_S = 0.5
+_GATE_M = 0.6  # a blob this far from a track's predicted box (plus its motion) is new
+_MIN_SPEED_M_S = 0.35
 _MAX_SPEED_M_S = 6.0
-_MIN_HITS = 3  # updates of consistent motion before a track is a mover
-# A mover stays one while its smoothed speed is above this; an update that does not move
-# the same way takes one hit off rather than all (edges are a voxel apart: noisy).
-_KEEP_SPEED_M_S = 0.25
+_WINDOW_S = 0.6  # the leading edge is fitted over this much of the track's past ...
+_MIN_SPAN_S = 0.2  # ... once it spans this much
+_MIN_HITS = 2  # fits of consistent motion before a track is a mover
 _MAX_TURN_RAD = math.radians(60.0)
-_LOST_S = 1.0  # a track unseen this long is dropped
+_COAST_S = 2.5  # a mover whose box stops changing is predicted on for this long
+_LOST_S = 1.0  # a track neither seen nor coasting is dropped after this
 _GROW_M = 0.2  # uncertainty: the swept box grows by this ...
-_GROW_PER_S = 0.25  # ... and this much more per second ahead
+_GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
+_GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
 
 
 @dataclass(frozen=True)
 class Mover:
-    """A tracked obstacle that moves: its box (voxel indices lo..hi inclusive) at `t_s`, and
-    its horizontal velocity."""
+    """A tracked obstacle that moves: its box (voxel indices lo..hi inclusive) as last seen
+    changing at `t_s`, and its horizontal velocity."""
 
     track_id: int
     lo: np.ndarray
@@ -68,15 +77,21 @@ class Mover:
 @dataclass
 class _Track:
     track_id: int
-    centre_m: np.ndarray
-    lo: np.ndarray
+    lo: np.ndarray  # the box as last seen changing, at t_changed_s
     hi: np.ndarray
-    t_s: float
+    t_s: float  # last matched
+    t_changed_s: float
+    samples: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
     velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    hits: int = 0  # consecutive updates moving the same way
+    hits: int = 0  # consistent fits, less one per inconsistent one
 
-    def predicted(self, t_s: float) -> np.ndarray:
-        return self.centre_m + self.velocity_m_s * (t_s - self.t_s)
+    def predicted_box_m(self, t_s: float, res: float) -> tuple[np.ndarray, np.ndarray]:
+        shift = self.velocity_m_s * (t_s - self.t_changed_s)
+        return self.lo[:2] * res + shift, (self.hi[:2] + 1) * res + shift
+
+    def is_mover(self, t_s: float) -> bool:
+        return (self.hits >= _MIN_HITS and math.hypot(*self.velocity_m_s) >= _MIN_SPEED_M_S
+                and t_s - self.t_changed_s <= _COAST_S)
 
 
 class MoverTracker:
@@ -95,10 +110,9 @@ class MoverTracker:
         blobs = self._blobs(np.asarray(first, np.int64).reshape(-1, 3),
                             np.asarray(size, np.int64).reshape(-1))
         self._match(blobs, t_s)
-        self.movers = [Mover(t.track_id, t.lo, t.hi, np.append(t.velocity_m_s, 0.0), t.t_s)
-                       for t in self._tracks
-                       if t.hits >= _MIN_HITS and math.hypot(*t.velocity_m_s) >= _KEEP_SPEED_M_S
-                       and t.t_s == t_s]
+        self.movers = [Mover(t.track_id, t.lo, t.hi, np.append(t.velocity_m_s, 0.0),
+                             t.t_changed_s)
+                       for t in self._tracks if t.is_mover(t_s)]
         return self.movers
 
     def reset(self) -> None:
@@ -108,24 +122,31 @@ class MoverTracker:
 
     def predicted_voxels(self, t_s: float) -> np.ndarray:
         """Voxel indices (K, 3) every mover's box covers from `t_s` to `horizon_s` ahead,
-        grown by its uncertainty."""
+        grown by its uncertainty: more along its motion (its speed may be off) than across
+        it, and more the longer since its box last changed (it may be coasting)."""
         res = self.resolution_m
         out = []
         for m in self.movers:
             v = m.velocity_m_s[:2]
+            speed = m.speed_m_s
+            along = np.abs(v) / max(speed, 1e-9)
             lead_s = max(0.0, t_s - m.t_s)
-            steps = max(1, math.ceil(m.speed_m_s * self.horizon_s / res))
+            steps = max(1, math.ceil(speed * self.horizon_s / res))
+            los, his = [], []
             for k in range(steps + 1):
                 ahead = lead_s + self.horizon_s * k / steps
-                grow = round((_GROW_M + _GROW_PER_S * ahead) / res)
-                shift = np.round(np.append(v * ahead, 0.0) / res).astype(np.int64)
-                lo = m.lo + shift - np.array([grow, grow, 0])
-                hi = m.hi + shift + np.array([grow, grow, 0])
-                axes = [np.arange(a, b + 1) for a, b in zip(lo, hi)]
-                out.append(np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3))
+                grow = _GROW_M + _GROW_PER_S * ahead + _GROW_ALONG * speed * ahead * along
+                shift = v * ahead
+                los.append(np.floor((m.lo[:2] * res + shift - grow) / res).astype(np.int64))
+                his.append(np.floor(((m.hi[:2] + 1) * res + shift + grow) / res)
+                           .astype(np.int64) - 1)
+            cells = _rectangles_union(np.array(los), np.array(his))
+            z = np.arange(m.lo[2], m.hi[2] + 1)
+            out.append(np.column_stack([np.repeat(cells, len(z), axis=0),
+                                        np.tile(z, len(cells))]))
         if not out:
             return np.empty((0, 3), np.int64)
-        return np.unique(np.concatenate(out), axis=0)
+        return np.concatenate(out)
 
     def _blobs(self, first: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, ...]]:
         """(centre m (2,), voxel lo (3,), voxel hi (3,)) of each small blob of occupied
@@ -164,59 +185,98 @@ class MoverTracker:
         return blobs
 
     def _match(self, blobs: list[tuple[np.ndarray, ...]], t_s: float) -> None:
-        """Each blob to the nearest unclaimed track within the gate, nearest pairs first; the
-        rest start tracks; tracks unseen for _LOST_S end."""
+        """Each blob to the unclaimed track whose predicted box is nearest, within the gate,
+        nearest pairs first; the rest start tracks; tracks neither seen nor coasting end."""
+        res = self.resolution_m
         pairs = []
-        for i, (centre, _, _) in enumerate(blobs):
-            for j, track in enumerate(self._tracks):
-                dt = t_s - track.t_s
-                if dt <= 0:
-                    continue
-                d = float(np.linalg.norm(centre - track.predicted(t_s)))
-                gate = _GATE_M + _MAX_SPEED_M_S * dt * 0.5
-                if d <= gate:
-                    pairs.append((d, i, j))
+        for j, track in enumerate(self._tracks):
+            dt = t_s - track.t_s
+            if dt <= 0:
+                continue
+            p_lo, p_hi = track.predicted_box_m(t_s, res)
+            gate = _GATE_M + _MAX_SPEED_M_S * dt * 0.5
+            for i, (_, lo, hi) in enumerate(blobs):
+                b_lo, b_hi = lo[:2] * res, (hi[:2] + 1) * res
+                gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(b_lo - p_hi, p_lo - b_hi))))
+                if gap <= gate:
+                    centres = float(np.linalg.norm((b_lo + b_hi - p_lo - p_hi) / 2))
+                    pairs.append((gap + 0.1 * centres, i, j))
         used_blobs, used_tracks = set(), set()
         for _, i, j in sorted(pairs):
             if i in used_blobs or j in used_tracks:
                 continue
             used_blobs.add(i)
             used_tracks.add(j)
-            self._follow(self._tracks[j], *blobs[i], t_s)
-        for i, (centre, lo, hi) in enumerate(blobs):
+            self._follow(self._tracks[j], blobs[i][1], blobs[i][2], t_s)
+        for i, (_, lo, hi) in enumerate(blobs):
             if i not in used_blobs:
-                self._tracks.append(_Track(self._next_id, centre, lo, hi, t_s))
+                self._tracks.append(_Track(self._next_id, lo, hi, t_s, t_s,
+                                           [(t_s, *_edges_m(lo, hi, res))]))
                 self._next_id += 1
-        self._tracks = [t for t in self._tracks if t_s - t.t_s < _LOST_S]
+        self._tracks = [t for t in self._tracks
+                        if t_s - t.t_s < _LOST_S or t.is_mover(t_s)]
 
-    def _follow(self, track: _Track, centre: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                t_s: float) -> None:
-        dt = t_s - track.t_s
-        measured = _edge_motion(track.lo[:2], track.hi[:2], lo[:2], hi[:2]) \
-            * self.resolution_m / dt
+    def _follow(self, track: _Track, lo: np.ndarray, hi: np.ndarray, t_s: float) -> None:
+        """A matched blob. Only a box whose side moved outward is a sample of where the
+        leading edge is: an unchanged box is no news (the mover may have left the view), and
+        one that only shrank is a trail cleared, or the rays clearing where a mover was as
+        it leaves the view; both coast on the velocity the window's fit last gave."""
+        track.t_s = t_s
+        outward = bool(np.any(lo[:2] < track.lo[:2]) or np.any(hi[:2] > track.hi[:2]))
+        if not outward:
+            track.lo, track.hi = lo, hi
+            if t_s - track.t_changed_s > _COAST_S:
+                track.velocity_m_s, track.hits = np.zeros(2), 0
+            return
+        track.lo, track.hi, track.t_changed_s = lo, hi, t_s
+        track.samples = [s for s in track.samples if s[0] >= t_s - _WINDOW_S - 1e-9]
+        track.samples.append((t_s, *_edges_m(lo, hi, self.resolution_m)))
+        if len(track.samples) < 3 or t_s - track.samples[0][0] < _MIN_SPAN_S - 1e-9:
+            return
+        measured = _leading_edge_velocity(track.samples)
         speed = float(np.hypot(*measured))
         if speed > _MAX_SPEED_M_S:  # a jump, not motion: start over from here
             track.velocity_m_s, track.hits = np.zeros(2), 0
-        else:
-            old = track.velocity_m_s
-            smoothed = _SMOOTHING * measured + (1.0 - _SMOOTHING) * old
-            moving = speed >= _MIN_SPEED_M_S
-            same_way = moving and (float(np.hypot(*old)) < _MIN_SPEED_M_S
-                                   or _angle(old, measured) <= _MAX_TURN_RAD)
-            track.hits = min(track.hits + 1, 2 * _MIN_HITS) if same_way \
-                else max(track.hits - 1, 0)
-            track.velocity_m_s = smoothed
-        track.centre_m, track.lo, track.hi, track.t_s = centre, lo, hi, t_s
+            track.samples = track.samples[-1:]
+            return
+        old = track.velocity_m_s
+        moving = speed >= _MIN_SPEED_M_S
+        same_way = moving and (float(np.hypot(*old)) < _MIN_SPEED_M_S
+                               or _angle(old, measured) <= _MAX_TURN_RAD)
+        track.hits = min(track.hits + 1, 2 * _MIN_HITS) if same_way \
+            else max(track.hits - 1, 0)
+        track.velocity_m_s = measured
 
 
-def _edge_motion(lo0: np.ndarray, hi0: np.ndarray, lo1: np.ndarray, hi1: np.ndarray
-                 ) -> np.ndarray:
-    """Per axis, how far the blob's box moved: both sides' mean where both moved one way,
-    the side that moved where the other stayed (a trail not yet cleared), nothing where they
-    moved apart or together (a blob being discovered, or cleared from its ends)."""
-    d_lo, d_hi = (lo1 - lo0).astype(float), (hi1 - hi0).astype(float)
-    both = d_lo * d_hi > 0
-    return np.where(both, (d_lo + d_hi) / 2, np.where(d_lo * d_hi < 0, 0.0, d_lo + d_hi))
+def _edges_m(lo: np.ndarray, hi: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box's horizontal edges in metres: the low sides, the high sides."""
+    return lo[:2] * res, (hi[:2] + 1) * res
+
+
+def _leading_edge_velocity(samples: list[tuple[float, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Per axis, the least-squares rate of the edge that moves outward (the high side moving
+    up, or the low side moving down); none where both move outward (a blob being
+    discovered), and an edge moving inward is a trail clearing, which says nothing."""
+    t = np.array([s[0] for s in samples])
+    t = t - t.mean()
+    lo = np.array([s[1] for s in samples])
+    hi = np.array([s[2] for s in samples])
+    denom = float(t @ t)
+    rate_lo = (t @ (lo - lo.mean(axis=0))) / denom
+    rate_hi = (t @ (hi - hi.mean(axis=0))) / denom
+    up, down = np.maximum(rate_hi, 0.0), np.minimum(rate_lo, 0.0)
+    both = (up > _MIN_SPEED_M_S / 2) & (down < -_MIN_SPEED_M_S / 2)
+    return np.where(both, 0.0, up + down)
+
+
+def _rectangles_union(los: np.ndarray, his: np.ndarray) -> np.ndarray:
+    """The cells (K, 2) of a union of rectangles of cells lo..hi inclusive, once each."""
+    origin = los.min(axis=0)
+    shape = his.max(axis=0) - origin + 1
+    mask = np.zeros(tuple(shape), bool)
+    for lo, hi in zip(los - origin, his - origin):
+        mask[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = True
+    return np.argwhere(mask) + origin
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
