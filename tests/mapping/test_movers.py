@@ -1,15 +1,18 @@
-"""Movers tracked from map to map: a walking person is found with its velocity, what stands
-still is not a mover, and the predicted sweep covers where the person will be."""
+"""Movers tracked from map to map: a walker or a runner is found with its velocity from
+either side, what stands still (or is being discovered) is not a mover, one that walks out
+of view is predicted on for a while, and the predicted sweep covers where it will be."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
 from avoidd.mapping.movers import MoverTracker
 
 RES = 0.1
+DT = 0.1  # maps a second: 10
 
 
 def _box(lo_m, hi_m) -> np.ndarray:
@@ -20,43 +23,79 @@ def _box(lo_m, hi_m) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
-def _scene(t: float, speed=(0.0, 1.5)) -> np.ndarray:
-    """A person (0.5 x 0.5 x 1.8 m) walking at `speed` (north, east) from (6, -3), a pole,
-    a wall, and a trail of 0.3 m behind the person that the map has not cleared yet."""
-    n, e = 6.0 + speed[0] * t, -3.0 + speed[1] * t
-    d = np.array(speed) / max(np.hypot(*speed), 1e-9)
-    trail = -0.3 * d
-    person = _box((n - 0.25 + min(trail[0], 0), e - 0.25 + min(trail[1], 0), -1.8),
-                  (n + 0.25 + max(trail[0], 0), e + 0.25 + max(trail[1], 0), 0.0))
+def _person(t: float, speed, start=(6.0, -3.0), clear_every_s=0.5) -> np.ndarray:
+    """A person (0.5 x 0.5 x 1.8 m) walking at `speed` (north, east) from `start`, with the
+    trail the map has not cleared yet: where it was at the last clearing, every
+    `clear_every_s` (rays clear a trail in bursts, not as the person moves)."""
+    v = np.asarray(speed, float)
+    now = np.asarray(start) + v * t
+    then = np.asarray(start) + v * (math.floor(t / clear_every_s) * clear_every_s)
+    lo, hi = np.minimum(now, then) - 0.25, np.maximum(now, then) + 0.25
+    return _box((lo[0], lo[1], -1.8), (hi[0], hi[1], 0.0))
+
+
+def _static() -> np.ndarray:
     pole = _box((3.0, 2.0, -3.0), (3.2, 2.2, 0.0))
     wall = _box((12.0, -8.0, -3.0), (12.2, 8.0, 0.0))
-    return np.concatenate([person, pole, wall])
+    return np.concatenate([pole, wall])
 
 
-def _track(times, speed=(0.0, 1.5)) -> MoverTracker:
+def _track(times, speed=(0.0, 1.5), start=(6.0, -3.0)) -> MoverTracker:
     tracker = MoverTracker(RES)
     for t in times:
-        v = _scene(t, speed)
+        v = np.concatenate([_person(t, speed, start), _static()])
         tracker.update(v, np.ones(len(v), int), t)
     return tracker
 
 
-def test_a_walking_person_is_a_mover_with_its_velocity():
-    tracker = _track(np.arange(0.0, 1.0, 0.1))
+@pytest.mark.parametrize("speed", [(0.0, 1.5), (0.0, -1.5), (0.0, 3.0), (0.0, -3.0),
+                                   (1.06, 1.06), (-2.1, 2.1)])
+def test_a_walker_or_runner_from_either_side_is_a_mover_with_its_velocity(speed):
+    times = np.arange(0.0, 1.2, DT)
+    tracker = _track(times, speed)
     assert len(tracker.movers) == 1
     m = tracker.movers[0]
-    assert np.allclose(m.velocity_m_s[:2], (0.0, 1.5), atol=0.3)
-    centre = (m.lo + m.hi + 1) / 2 * RES
-    assert math.dist(centre[:2], (6.0, -3.0 + 1.5 * 0.9)) < 0.4
+    v = np.asarray(speed)
+    assert np.linalg.norm(m.velocity_m_s[:2] - v) <= 0.2 * np.linalg.norm(v) + 0.1
+    # Its box's leading edge is where the person is now.
+    lead = (m.hi[1] + 1) * RES if v[1] > 0 else m.lo[1] * RES
+    now_e = -3.0 + v[1] * times[-1] + math.copysign(0.25, v[1])
+    assert abs(lead - now_e) < 0.15
 
 
 def test_it_takes_a_few_updates_and_what_stands_still_is_never_a_mover():
     assert not _track([0.0, 0.1]).movers
-    assert not _track(np.arange(0.0, 2.0, 0.1), speed=(0.0, 0.0)).movers
+    assert not _track(np.arange(0.0, 3.0, DT), speed=(0.0, 0.0)).movers
 
 
-def test_the_predicted_sweep_covers_where_the_person_will_be():
-    tracker = _track(np.arange(0.0, 1.0, 0.1))
+def test_a_static_blob_that_flickers_or_is_being_discovered_is_never_a_mover():
+    tracker = MoverTracker(RES)
+    for k, t in enumerate(np.arange(0.0, 3.0, DT)):
+        flicker = 0.1 * (k % 2)  # one edge in and out by a voxel
+        grow = min(0.05 * k, 0.6)  # seen more of both sides as the camera nears
+        v = np.concatenate([_box((5.0, 1.0, -1.5), (5.5, 1.5 + flicker, 0.0)),
+                            _box((8.0 - grow, -2.0 - grow, -1.5), (8.4 + grow, -1.6 + grow, 0.0)),
+                            _static()])
+        tracker.update(v, np.ones(len(v), int), t)
+        assert not tracker.movers, t
+
+
+def test_a_mover_that_walks_out_of_view_is_predicted_on_then_dropped():
+    tracker = _track(np.arange(0.0, 1.0, DT))
+    last = np.concatenate([_person(0.9, (0.0, 1.5)), _static()])  # the map stops changing
+    for t in np.arange(1.0, 2.6, DT):
+        tracker.update(last, np.ones(len(last), int), t)
+    assert len(tracker.movers) == 1
+    swept = {tuple(v) for v in tracker.predicted_voxels(2.5)}
+    now = np.floor(np.array([6.0, -3.0 + 1.5 * 2.5, -0.9]) / RES).astype(int)
+    assert tuple(now) in swept  # where it walked on to, unseen
+    for t in np.arange(2.6, 5.0, DT):
+        tracker.update(last, np.ones(len(last), int), t)
+    assert not tracker.movers
+
+
+def test_the_predicted_sweep_covers_where_the_person_will_be_and_not_behind():
+    tracker = _track(np.arange(0.0, 1.0, DT))
     swept = {tuple(v) for v in tracker.predicted_voxels(0.9)}
     for ahead in (0.0, 0.5, 1.0, 1.9):
         e = -3.0 + 1.5 * (0.9 + ahead)
@@ -64,13 +103,18 @@ def test_the_predicted_sweep_covers_where_the_person_will_be():
         assert tuple(centre) in swept, ahead
     behind = np.floor(np.array([6.0, -3.0 + 1.5 * 0.9 - 1.5, -0.9]) / RES).astype(int)
     assert tuple(behind) not in swept  # behind it is free: that is the way to pass
+    cells = np.array(sorted(swept))
+    far = cells[cells[:, 1] == np.floor((-3.0 + 1.5 * 2.8) / RES)]
+    assert len(far)  # two seconds ahead it is wider than the person (uncertainty) ...
+    width_n = (far[:, 0].max() - far[:, 0].min() + 1) * RES
+    assert 0.5 + 0.4 < width_n < 0.5 + 2.0
 
 
-def test_a_track_lost_for_a_second_is_dropped_and_a_reset_forgets():
-    tracker = _track(np.arange(0.0, 1.0, 0.1))
-    v = _scene(0.0)[-1:]  # the wall's last voxel only: the person has gone
-    tracker.update(v, np.ones(1, int), 2.5)
+def test_a_track_lost_and_a_reset_forget():
+    tracker = _track(np.arange(0.0, 1.0, DT))
+    v = _static()[-1:]  # the wall's last voxel only: the person has gone
+    tracker.update(v, np.ones(1, int), 4.0)
     assert not tracker.movers
-    tracker = _track(np.arange(0.0, 1.0, 0.1))
+    tracker = _track(np.arange(0.0, 1.0, DT))
     tracker.reset()
     assert not tracker.movers and not len(tracker.predicted_voxels(1.0))
