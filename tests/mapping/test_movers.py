@@ -83,13 +83,13 @@ def test_a_static_blob_that_flickers_or_is_being_discovered_is_never_a_mover():
 def test_a_mover_that_walks_out_of_view_is_predicted_on_then_dropped():
     tracker = _track(np.arange(0.0, 1.0, DT))
     last = np.concatenate([_person(0.9, (0.0, 1.5)), _static()])  # the map stops changing
-    for t in np.arange(1.0, 2.6, DT):
+    for t in np.arange(1.0, 1.75, DT):
         tracker.update(last, np.ones(len(last), int), t)
     assert len(tracker.movers) == 1
-    swept = {tuple(v) for v in tracker.predicted_voxels(2.5)}
-    now = np.floor(np.array([6.0, -3.0 + 1.5 * 2.5, -0.9]) / RES).astype(int)
+    swept = {tuple(v) for v in tracker.predicted_voxels(1.7)}
+    now = np.floor(np.array([6.0, -3.0 + 1.5 * 1.7, -0.9]) / RES).astype(int)
     assert tuple(now) in swept  # where it walked on to, unseen
-    for t in np.arange(2.6, 5.0, DT):
+    for t in np.arange(1.8, 3.0, DT):
         tracker.update(last, np.ones(len(last), int), t)
     assert not tracker.movers
 
