@@ -266,7 +266,7 @@ planning:
   retry_s: 1.0
   # Track what moves in the map (people, cars) and plan against where it will be over the
   # next 2 s. Off by default: movers that turn back at the end of their walk still touch
-  # the vehicle (generated crossing worlds 0-9: 2 of 10; walking_people: 1 seed of 3).
+  # the vehicle (generated crossing worlds 0-9: 3 of 10; walking_people: 1 seed of 3).
   predict_movers: false
   # The leash on wandering. A leg that has flown this many times its straight length (plus
   # 5 m) and got no closer for 5 s, 1.5..100,
