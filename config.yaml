@@ -319,6 +319,23 @@ backstop:
   # with AVOID_MARGIN 0.7.
   max_range_m: 8.0
 
+recording:
+  # The service's own flight logs, for a user to send: one tlog per flight, from arming to
+  # disarming, holding what avoidd received and sent, stamped with the wall clock, named by
+  # its UTC start (2026-05-01_14-03-27Z.tlog). Mission Planner, MAVExplorer and mavlogdump
+  # open them. `avoidd record` is the other way: one folder, depth frames too.
+  # true or false: write them. A folder that cannot be written is said once at start-up;
+  # avoidd then flies without them.
+  flight_logs: true
+  # Absolute path. avoidd.service may write only under /var/lib/avoidd (StateDirectory)
+  # and /var/log/avoidd (LogsDirectory).
+  folder: "/var/lib/avoidd/flights"
+  # Megabytes, 1..1000000: the flight logs together stay under this; the oldest flights
+  # are deleted first (other files in the folder are left alone). At the simulator's message
+  # rates a flight logs about 18 MB an hour, 25 with OBSTACLE_DISTANCE at 10 Hz (a real
+  # autopilot streams more); one flight alone over the cap stops being logged there.
+  max_total_mb: 1000.0
+
 logging:
   # Least severe level logged to stderr (the journal under systemd):
   # debug, info, warning or error.

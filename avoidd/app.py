@@ -6,6 +6,7 @@ where it is (a final position target, which ArduPilot keeps forever), tells syst
 stopping, and closes the link (the hypercorn pattern: a shutdown exception out of the group).
 With `record_dir`, every received MAVLink chunk is logged there (the perception worker
 records the frames); the recorder only queues, so it can never stall or stop the flight.
+With `recording.flight_logs`, each flight (arm to disarm) also gets a tlog of its own.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import Config
 from avoidd.errors import ChildError, LinkError
+from avoidd.flight_logs import FlightLogs
 from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
@@ -55,6 +57,10 @@ class Daemon:
             own_component_id=config.link.component_id)
         if record_dir is not None and config.camera.source == "none":
             log.warning("camera.source is none: the recording holds MAVLink only")
+        rec = config.recording
+        self.flight_logs = FlightLogs.for_daemon(
+            rec.folder, rec.max_total_mb, time.time() - self.clock.now(),
+            config.link.component_id) if rec.flight_logs else None
         self.link = link or make_link(config.link.url)
         self.notifier = notifier or Notifier.from_env()
         self.perception = (None if config.camera.source == "none"
@@ -131,6 +137,8 @@ class Daemon:
                 self.planner.stop()
             if self.recorder is not None:
                 self.recorder.close()
+            if self.flight_logs is not None:
+                self.flight_logs.close()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -152,6 +160,7 @@ class Daemon:
                 self.recorder.add(data, now)
             if self.companion.receive(data, now):
                 self.link.confirm()
+            self._log_flight(data, now, sent=False)
             self._send(self.companion.poll(now))
             if not self.companion.link_up:
                 self.link.release()
@@ -161,7 +170,12 @@ class Daemon:
         """Send to the autopilot; a recording keeps what avoidd sent beside what it heard."""
         if self.recorder is not None:
             self.recorder.add(data, self.clock.now(), sent=True)
+        self._log_flight(data, self.clock.now(), sent=True)
         self.link.send(data)
+
+    def _log_flight(self, data: bytes, now: float, sent: bool) -> None:
+        if self.flight_logs is not None:
+            self.flight_logs.observe(data, now, sent, self.companion.session.state.armed)
 
     async def _tick_loop(self) -> None:
         while True:

@@ -38,6 +38,7 @@ __all__ = [
     "LoggingConfig",
     "MissionConfig",
     "PlanningConfig",
+    "RecordingConfig",
     "SafetyConfig",
     "check_config_main",
     "config_from_mapping",
@@ -440,6 +441,25 @@ class BackstopConfig(_Section):
                                   min=1, max=10)
 
 
+def _folder(value: str) -> None:
+    if not value.startswith("/"):
+        raise ValueError(f"{_show(value)} is not an absolute path")
+
+
+@dataclass(frozen=True)
+class RecordingConfig(_Section):
+    """The service's own flight logs (avoidd/flight_logs.py): a tlog of every flight."""
+
+    SECTION: ClassVar[str] = "recording"
+
+    flight_logs: bool = _setting(True, "write a tlog of every flight, arm to disarm, both "
+                                 "directions, named by its UTC start")
+    folder: str = _setting("/var/lib/avoidd/flights", "where (absolute; avoidd.service may "
+                           "write under /var/lib/avoidd)", check=_folder)
+    max_total_mb: float = _setting(1000.0, "the flight logs together stay under this; the "
+                                   "oldest are deleted first", min=1, max=1_000_000)
+
+
 @dataclass(frozen=True)
 class LoggingConfig(_Section):
     """Daemon log output (to stderr, which systemd sends to the journal)."""
@@ -464,6 +484,7 @@ class Config:
     planning: PlanningConfig = field(default_factory=PlanningConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     backstop: BackstopConfig = field(default_factory=BackstopConfig)
+    recording: RecordingConfig = field(default_factory=RecordingConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
 
 
@@ -573,9 +594,21 @@ def check_config_main(path: str | Path) -> int:
     print(f"  {summary(config)}")
     for note in notes:
         print(f"  note: {note}")
-    for warning in service_warnings(config):
+    for warning in service_warnings(config) + recording_warnings(config):
         print(f"warning: {warning}", file=sys.stderr)
     return 0
+
+
+def recording_warnings(config: Config) -> list[str]:
+    """Flight logs that this user could not write (the service's user may differ: it owns
+    /var/lib/avoidd, which systemd creates)."""
+    from avoidd.flight_logs import folder_problem
+
+    rec = config.recording
+    problem = folder_problem(rec.folder) if rec.flight_logs else None
+    if problem is None:
+        return []
+    return [f"recording.folder: {problem}: the daemon would fly without flight logs"]
 
 
 def service_warnings(config: Config) -> list[str]:
@@ -602,8 +635,15 @@ def summary(config: Config) -> str:
         f"cruise {_show(config.guidance.cruise_speed_m_s)} m/s "
         f"(max {_show(config.guidance.max_speed_m_s)}), "
         f"start_on_auto {_show(config.mission.start_on_auto)}, "
+        f"flight logs {_flight_logs(config.recording)}, "
         f"log level {config.logging.level}"
     )
+
+
+def _flight_logs(rec: RecordingConfig) -> str:
+    if not rec.flight_logs:
+        return "off"
+    return f"in {rec.folder} (at most {_show(rec.max_total_mb)} MB)"
 
 
 # --- validation machinery ---------------------------------------------------------------

@@ -133,9 +133,10 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
         socket_path = str(out / "camera.sock")
         camera = CameraSetup(world, CameraModel(), mount(config.camera), socket_path)
         cam_config = dataclasses.replace(config.camera, source="sim", sim_socket=socket_path)
+    # The demo's flight is not one of the vehicle's: no flight log of it in the service's folder.
     config = dataclasses.replace(
         config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"),
-        camera=cam_config)
+        camera=cam_config, recording=dataclasses.replace(config.recording, flight_logs=False))
     if world is None:
         config = blind_config(config)
     daemon = Daemon(config, clock=clock, notifier=Notifier(None))

@@ -172,7 +172,8 @@ def armed_in_guided(tmp: Path, sim_args: Sequence[str] = ()) -> Iterator[Loopbac
     # demo test flies avoidance through the same processes with the camera).
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
                       "mission:\n  refresh_interval_s: 1.0\n"
-                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n")
+                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n"
+                      "recording:\n  flight_logs: false\n")
     run = [str(BIN / "avoidd"), "run", "--config", str(config)]
     procs: list[Process] = []
     status = StatusListener()

@@ -134,6 +134,7 @@ def test_the_installed_daemon_waits_connects_flies_a_mission_and_stops_on_sigter
     config["link"]["url"] = f"udpin:127.0.0.1:{port}"
     socket_path = tmp_path / "camera.sock"
     config["camera"]["sim_socket"] = str(socket_path)
+    config["recording"]["folder"] = str(tmp_path / "flights")
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
     env = _env(PYTHONUNBUFFERED="1", HOME=str(tmp_path))
     daemon = Output(subprocess.Popen(
@@ -172,6 +173,7 @@ def test_the_installed_daemon_waits_connects_flies_a_mission_and_stops_on_sigter
     text = daemon.text()
     assert rc == 0, text
     assert "avoidd stopped" in text
+    assert len(list((tmp_path / "flights").glob("*.tlog"))) == 1, text  # the flight, logged
     assert "Traceback" not in text and "Error" not in text, text
     # Nothing routine at INFO every few seconds: each INFO message once (digits aside).
     info = [re.sub(r"[\d.]+", "N", line.split(" INFO ", 1)[1]) for line in on_the_ground

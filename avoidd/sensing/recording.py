@@ -36,7 +36,7 @@ from avoidd.errors import AvoiddError
 from avoidd.sensing.frame import DepthFrame
 
 __all__ = ["FRAMES_DIR", "FRAMES_INDEX", "TLOG", "TLOG_INFO", "BackgroundTlogWriter",
-           "FrameWriter", "Recorder", "RecordingError", "TlogWriter", "read_tlog",
+           "FrameWriter", "Recorder", "RecordingError", "TlogFile", "TlogWriter", "read_tlog",
            "source_of"]
 
 log = logging.getLogger(__name__)
@@ -133,36 +133,21 @@ class FrameWriter:
         self._index.close()
 
 
-class TlogWriter:
-    """mavlink.tlog: the MAVLink process's half of a recording. It is created first, so it
-    is the one that refuses a folder already holding a recording.
+class TlogFile:
+    """One tlog file, both directions, stamped with wall-clock microseconds: what `avoidd
+    record` writes into its folder and what the service writes per flight (flight_logs).
 
     `clock_to_wall_s` turns our clock's times into the tlog's wall-clock stamps (default:
-    our clock is the wall clock); `own_component_id` is what avoidd sends as."""
+    our clock is the wall clock). The file must not exist yet (FileExistsError)."""
 
-    def __init__(self, folder: str | Path, clock_to_wall_s: float = 0.0,
-                 own_component_id: int | None = None) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / TLOG
-        if (self.folder / FRAMES_INDEX).exists():
-            raise RecordingError(f"{self.folder} already holds a recording")
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115
-        except FileExistsError as err:
-            raise RecordingError(f"{self.folder} already holds a recording") from err
-        except OSError as err:
-            raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
+    def __init__(self, path: str | Path, clock_to_wall_s: float = 0.0) -> None:
+        self.path = Path(path)
+        self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - open for its life
         self.clock_to_wall_s = clock_to_wall_s
-        info = {"clock_to_wall_s": clock_to_wall_s, "own_component_id": own_component_id}
-        try:
-            (self.folder / TLOG_INFO).write_text(json.dumps(info) + "\n", encoding="utf-8")
-        except OSError as err:
-            self._file.close()
-            raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
         # One per direction: a frame cut across two received chunks must not swallow a sent one.
         self._splitters = {False: _MavlinkSplitter(), True: _MavlinkSplitter()}
         self.messages = 0
+        self.bytes = 0
 
     def add(self, data: bytes, t_s: float, sent: bool = False) -> None:
         """Log bytes received (or, with `sent`, sent) at `t_s` on our clock; a frame split
@@ -171,6 +156,7 @@ class TlogWriter:
         for message in self._splitters[sent].feed(data):
             self._file.write(stamp + message)
             self.messages += 1
+            self.bytes += len(stamp) + len(message)
         self._file.flush()
 
     @property
@@ -182,14 +168,45 @@ class TlogWriter:
         self._file.close()
 
 
+class TlogWriter(TlogFile):
+    """mavlink.tlog: the MAVLink process's half of a recording. It is created first, so it
+    is the one that refuses a folder already holding a recording; `own_component_id` (what
+    avoidd sends as) goes into mavlink.json beside it."""
+
+    def __init__(self, folder: str | Path, clock_to_wall_s: float = 0.0,
+                 own_component_id: int | None = None) -> None:
+        self.folder = Path(folder)
+        if (self.folder / FRAMES_INDEX).exists():
+            raise RecordingError(f"{self.folder} already holds a recording")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            super().__init__(self.folder / TLOG, clock_to_wall_s)
+        except FileExistsError as err:
+            raise RecordingError(f"{self.folder} already holds a recording") from err
+        except OSError as err:
+            raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
+        info = {"clock_to_wall_s": clock_to_wall_s, "own_component_id": own_component_id}
+        try:
+            (self.folder / TLOG_INFO).write_text(json.dumps(info) + "\n", encoding="utf-8")
+        except OSError as err:
+            self._file.close()
+            raise RecordingError(f"cannot create a recording in {self.folder}: {err}") from err
+
+
 class BackgroundTlogWriter:
     """The daemon's tlog: `add` only queues, because the MAVLink loop must never wait for a
     disk; a thread writes. The first error is logged and ends the recording, never the
     flight. Raises RecordingError at construction, before anything flies."""
 
-    def __init__(self, folder: str | Path, queue_limit: int = 4096,
-                 clock_to_wall_s: float = 0.0, own_component_id: int | None = None) -> None:
-        self._writer = TlogWriter(folder, clock_to_wall_s, own_component_id)
+    def __init__(self, folder: str | Path | None = None, queue_limit: int = 4096,
+                 clock_to_wall_s: float = 0.0, own_component_id: int | None = None,
+                 *, writer: TlogFile | None = None) -> None:
+        """A recording folder's tlog, or with `writer`, that tlog file (a flight log)."""
+        if writer is None:
+            if folder is None:
+                raise TypeError("BackgroundTlogWriter needs a folder or a writer")
+            writer = TlogWriter(folder, clock_to_wall_s, own_component_id)
+        self._writer = writer
         self._queue: queue.Queue[tuple[bytes, float, bool] | None] = queue.Queue(queue_limit)
         self.dropped = 0  # chunks lost because the writer thread was behind
         self.failed = False
@@ -199,6 +216,11 @@ class BackgroundTlogWriter:
     @property
     def messages(self) -> int:
         return self._writer.messages
+
+    @property
+    def bytes(self) -> int:
+        """Bytes written so far (by the thread: it may lag what was added)."""
+        return self._writer.bytes
 
     def add(self, data: bytes, t_s: float, sent: bool = False) -> None:
         if self.failed or not data:

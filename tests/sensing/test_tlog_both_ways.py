@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import logging
 import time
 from pathlib import Path
 
@@ -30,15 +31,18 @@ ROOT = Path(__file__).resolve().parents[2]
 OWN = 196
 
 
-async def _record_a_takeoff(folder: Path) -> None:
-    """The simulator, the daemon recording into `folder` and a ground station over loopback
-    UDP: upload, GUIDED, arm, a few seconds of avoidd flying, SIGTERM's path."""
+async def _record_a_takeoff(folder: Path | None, flights: str | None = None) -> GroundStation:
+    """The simulator, the daemon recording into `folder` (with `flights`, its flight logs
+    there) and a ground station over loopback UDP: upload, GUIDED, arm, a few seconds of
+    avoidd flying, SIGTERM's path."""
     clock = Clock()
     daemon_port, gcs_port = free_port(), free_port()
     config = default_config()
+    recording = dataclasses.replace(config.recording, flight_logs=flights is not None,
+                                    folder=flights or config.recording.folder)
     config = blind_config(dataclasses.replace(
         config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{daemon_port}"),
-        camera=dataclasses.replace(config.camera, source="none")))
+        camera=dataclasses.replace(config.camera, source="none"), recording=recording))
     daemon = Daemon(config, clock=clock, notifier=Notifier(None), record_dir=folder)
     gcs_link = make_link(f"udpin:127.0.0.1:{gcs_port}")
     await gcs_link.open()
@@ -87,6 +91,7 @@ async def _record_a_takeoff(folder: Path) -> None:
         await sim
         pumping.cancel()
     await gcs_link.close()
+    return gcs
 
 
 def test_the_tlog_has_the_wall_clock_date_and_both_directions(tmp_path):
@@ -113,3 +118,27 @@ def test_the_tlog_has_the_wall_clock_date_and_both_directions(tmp_path):
     assert len(received) == len(theirs) and len(both) == len(ours) + len(theirs)
     assert all(source_of(frame)[1] != OWN for _, frame in received)
     assert abs(received[0][0] - (theirs[0]._timestamp - (time.time() - Clock().now()))) < 0.5
+
+
+def test_the_service_logs_the_flight_by_itself_into_its_folder(tmp_path):
+    flights = tmp_path / "flights"
+    asyncio.run(_record_a_takeoff(None, str(flights)))
+    (tlog,) = flights.iterdir()  # stopped while armed: the flight log ends with the daemon
+    log = mavutil.mavlink_connection(str(tlog))
+    sent = set()
+    while (msg := log.recv_match()) is not None:
+        if msg.get_srcComponent() == OWN:
+            sent.add(msg.get_type())
+    assert {"HEARTBEAT", "SET_POSITION_TARGET_LOCAL_NED"} <= sent, sent
+
+
+def test_a_flight_log_folder_it_cannot_write_is_said_once_and_it_still_flies(tmp_path, caplog):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    with caplog.at_level(logging.WARNING, logger="avoidd"):
+        gcs = asyncio.run(_record_a_takeoff(None, str(blocker / "flights")))
+    said = [r.getMessage() for r in caplog.records if "flight log" in r.getMessage()]
+    assert said == [f"recording.folder: cannot write flight logs into {blocker / 'flights'} "
+                    "(Not a directory): flight logs are off until avoidd restarts"]
+    position = gcs.local_position
+    assert gcs.vehicle_armed and position is not None and -position[2] > 0.5, position
