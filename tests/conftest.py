@@ -12,7 +12,7 @@ REALTIME = {
     "test_demo.py", "test_e2e_udp.py", "test_daemon.py", "test_perception_live.py",
     "test_perception_worker.py", "test_camera_server.py", "test_sim_server.py",
     "test_mavproxy_wp_load.py", "test_perception_replay.py", "test_kill9.py",
-    "test_install.py", "test_tlog_both_ways.py",
+    "test_install.py", "test_tlog_both_ways.py", "test_shared_link.py",
 }
 
 

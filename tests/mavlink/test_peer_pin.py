@@ -70,7 +70,8 @@ async def _fly(signing: bool, tmp_path, attacker_first: bool) -> tuple[int, int,
     config = default_config()
     config = dataclasses.replace(
         config, camera=dataclasses.replace(config.camera, source="none"),
-        planning=dataclasses.replace(config.planning, planner="straight_line"))
+        planning=dataclasses.replace(config.planning, planner="straight_line"),
+        recording=dataclasses.replace(config.recording, flight_logs=False))
     port = free_port(socket.SOCK_DGRAM)
     link_cfg = dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{port}")
     autopilot = Codec(1, 1)
@@ -178,7 +179,8 @@ def test_after_a_link_timeout_the_autopilot_is_found_at_its_new_address():
         config = dataclasses.replace(
             config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{port}"),
             camera=dataclasses.replace(config.camera, source="none"),
-            planning=dataclasses.replace(config.planning, planner="straight_line"))
+            planning=dataclasses.replace(config.planning, planner="straight_line"),
+            recording=dataclasses.replace(config.recording, flight_logs=False))
         link = UdpLink(parse_link_url(config.link.url))
         daemon = Daemon(config, link=link, notifier=Notifier(None))
         task = asyncio.create_task(daemon.run())

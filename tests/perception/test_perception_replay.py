@@ -56,7 +56,8 @@ def _sim_config(tmp: Path, port: int) -> Config:
     return dataclasses.replace(
         config, link=dataclasses.replace(config.link, url=f"udpin:127.0.0.1:{port}"),
         camera=dataclasses.replace(config.camera, source="sim",
-                                   sim_socket=str(tmp / "camera.sock")))
+                                   sim_socket=str(tmp / "camera.sock")),
+        recording=dataclasses.replace(config.recording, flight_logs=False))
 
 
 async def _wait(done: Callable[[], bool], timeout_s: float, what: str) -> None:

@@ -1,0 +1,193 @@
+"""The daemon behind a router that shares the autopilot's one link, as README "Sharing the
+autopilot link" sets up with mavlink-router (systemd/mavlink-router/main.conf): the
+simulator on the router's autopilot endpoint (the TELEM port), avoidd on a Normal endpoint
+(the router sends to avoidd's udpin port), MAVProxy as the ground station on a Server
+endpoint. MAVProxy uploads the demo mission, selects GUIDED and arms; avoidd flies it.
+
+mavlink-router is in neither Debian 12 nor PyPI, and MAVProxy cannot stand in for it: it
+forwards what its `--out` links send only to its master, so a GCS on one output never sees
+a companion on another. The router here is a small one in the test, doing what
+mavlink-router does with these endpoints: every datagram from one endpoint goes to all the
+others (mavlink-router narrows a targeted message to the endpoints that have seen its target;
+that only saves bandwidth), a Normal endpoint sends to its fixed address, a Server endpoint
+to whoever last sent to it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import selectors
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from test_e2e_udp import BIN, DEMO, MAVPROXY, Process, _track, _wait_track
+
+from avoidd.mavlink.codec import Codec
+from avoidd.mavlink.copter import CopterMode
+from avoidd.sim.ports import free_port
+
+pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+
+ROOT = Path(__file__).resolve().parents[1]
+ROUTER_CONF = ROOT / "systemd" / "mavlink-router" / "main.conf"
+
+
+class Router:
+    """UDP endpoints, each `("server", port)` (bound; sends to its last sender) or
+    `("normal", port)` (sends to 127.0.0.1:port from a socket of its own)."""
+
+    def __init__(self, endpoints: list[tuple[str, int]]) -> None:
+        self._selector = selectors.DefaultSelector()
+        self._socks: list[socket.socket] = []
+        self._servers: set[int] = set()
+        self._peers: list[tuple[str, int] | None] = []
+        for i, (mode, port) in enumerate(endpoints):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind(("127.0.0.1", port if mode == "server" else 0))
+            self._socks.append(sock)
+            self._peers.append(None if mode == "server" else ("127.0.0.1", port))
+            if mode == "server":
+                self._servers.add(i)
+            self._selector.register(sock, selectors.EVENT_READ, i)
+        self._running = True
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while self._running:
+            for key, _ in self._selector.select(0.1):
+                source = key.data
+                try:
+                    data, sender = self._socks[source].recvfrom(65536)
+                except OSError:
+                    continue
+                if source in self._servers:
+                    self._peers[source] = sender
+                for i, peer in enumerate(self._peers):
+                    if i != source and peer is not None:
+                        with contextlib.suppress(OSError):  # nobody there yet: dropped
+                            self._socks[i].sendto(data, peer)
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(1.0)
+        for sock in self._socks:
+            sock.close()
+
+
+class GcsTap:
+    """What reaches the ground station from avoidd (component 196): MAVProxy's `--out`
+    repeats everything its master link hears, so this is what the GCS endpoint saw."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.texts: list[str] = []
+        self.heartbeats = 0
+        self._codec = Codec(255, 191)
+        self._running = True
+        threading.Thread(target=self._run, daemon=True).start()
+
+    def _run(self) -> None:
+        while self._running:
+            try:
+                data = self.sock.recv(65536)
+            except OSError:
+                continue
+            for msg in self._codec.decode(data):
+                if msg.get_srcComponent() != 196:
+                    continue
+                if msg.get_type() == "STATUSTEXT":
+                    self.texts.append(msg.text)
+                elif msg.get_type() == "HEARTBEAT":
+                    self.heartbeats += 1
+
+    def wait_for(self, text: str, timeout_s: float) -> None:
+        end = time.monotonic() + timeout_s
+        while not any(text in t for t in self.texts):
+            assert time.monotonic() < end, f"the GCS never got {text!r}; got {self.texts}"
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        self._running = False
+        self.sock.close()
+
+
+def _conf_ports() -> dict[str, tuple[str, int]]:
+    """The shipped main.conf's UDP endpoints: name -> (mode, port)."""
+    ends: dict[str, tuple[str, int]] = {}
+    name = None
+    values: dict[str, str] = {}
+    for line in [*ROUTER_CONF.read_text().splitlines(), "[end]"]:
+        line = line.strip()
+        if line.startswith("["):
+            if name is not None:
+                ends[name] = (values["mode"].lower(), int(values["port"]))
+            kind, _, rest = line[1:-1].partition(" ")
+            name, values = (rest, {}) if kind.lower() == "udpendpoint" else (None, {})
+        elif "=" in line and not line.startswith("#") and name is not None:
+            key, _, value = line.partition("=")
+            values[key.strip().lower()] = value.strip()
+    return ends
+
+
+def test_the_shipped_router_config_matches_the_shipped_avoidd_config():
+    import yaml
+
+    ends = _conf_ports()
+    url = yaml.safe_load((ROOT / "config.yaml").read_text())["link"]["url"]
+    assert ends["avoidd"] == ("normal", int(url.rsplit(":", 1)[1])), (ends, url)
+    assert url.startswith("udpin:127.0.0.1:")
+    assert ends["gcs"][0] == "server"
+
+
+def test_the_daemon_flies_the_demo_behind_a_router_and_the_gcs_sees_it(tmp_path):
+    autopilot_port, daemon_port, gcs_port = free_port(), free_port(), free_port()
+    track_path = tmp_path / "track.jsonl"
+    config = tmp_path / "config.yaml"
+    config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
+                      "mission:\n  refresh_interval_s: 1.0\n"
+                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n"
+                      "recording:\n  flight_logs: false\n")
+    router = Router([("server", autopilot_port), ("normal", daemon_port),
+                     ("server", gcs_port)])
+    tap = GcsTap()
+    procs: list[Process] = []
+    try:
+        procs.append(Process("avoidd sim", [
+            str(BIN / "avoidd"), "sim", "--tcp-port", "0",
+            "--udp-out", f"127.0.0.1:{autopilot_port}", "--ekf-ready-s", "2",
+            "--track", str(track_path)]))
+        procs.append(Process("avoidd run", [str(BIN / "avoidd"), "run", "--config",
+                                            str(config)]))
+        gcs = Process("mavproxy", [MAVPROXY, f"--master=udpout:127.0.0.1:{gcs_port}",
+                                   f"--out=udpout:127.0.0.1:{tap.port}", "--no-state",
+                                   "--nowait"], stdin=True, cwd=tmp_path)
+        procs.append(gcs)
+        gcs.wait_for("online system 1", 30)
+        gcs.send(f"wp load {DEMO}")
+        gcs.wait_for("Sent all", 30)
+        tap.wait_for("avoidd: mission loaded", 30)
+        gcs.send("mode guided")
+        _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
+        end = time.monotonic() + 30
+        while not _track(track_path)[-1].armed:
+            assert time.monotonic() < end, "never armed"
+            gcs.send("arm throttle")
+            time.sleep(1.0)
+        tap.wait_for("avoidd: mission finished", 150)
+        track = _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 30,
+                            "landing")
+    finally:
+        for p in reversed(procs):
+            p.stop()
+        tap.close()
+        router.close()
+    assert track[-1].landed and not track[-1].armed
+    assert tap.heartbeats > 10  # avoidd's HEARTBEAT reached the GCS through the router
+    assert any("avoidd: item 2 reached" in t for t in tap.texts), tap.texts
