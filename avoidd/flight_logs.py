@@ -180,7 +180,7 @@ class FlightLogs:
         self._sizes[self._name] = self._writer.bytes
         self._delete(prune(self._sizes.items(), self.cap_bytes, keep=self._name))
         if self._writer.bytes > self.cap_bytes:
-            log.warning("flight log %s reached recording.max_total_mb (%.0f MB): the rest "
+            log.warning("flight log %s reached recording.max_total_mb (%g MB): the rest "
                         "of this flight is not logged", self.folder / self._name,
                         self.cap_bytes / MB)
             self._writer.close()
@@ -197,5 +197,5 @@ class FlightLogs:
                 log.warning("flight log %s not deleted: %s", self.folder / name, err)
                 continue
             self._sizes.pop(name, None)
-            log.info("flight log %s deleted: the flight logs are kept under %.0f MB",
+            log.info("flight log %s deleted: the flight logs are kept under %g MB",
                      self.folder / name, self.cap_bytes / MB)

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from avoidd.config import check_config_main
 from avoidd.flight_logs import FlightLogs, flight_log_name, folder_problem, is_flight_log, prune
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mission.wpl import read_wpl
@@ -119,3 +120,39 @@ def test_a_folder_that_cannot_be_written_is_one_line_and_no_flight_logs(tmp_path
         f"recording.folder: cannot write flight logs into {folder} (Not a directory): flight "
         "logs are off until avoidd restarts"]
     assert folder_problem(tmp_path / "new" / "flights") is None
+
+
+def test_a_flight_alone_over_the_cap_stops_being_logged_once_and_the_folder_keeps_it(
+        tmp_path, caplog):
+    (tmp_path / A).write_bytes(b"x" * 400)
+    logs = FlightLogs(tmp_path, 1000, clock_to_wall_s=1893456000.0)
+    chunk = _heartbeats(5)  # 5 frames of 21 bytes, each stamped with 8
+    with caplog.at_level(logging.WARNING):
+        for second in range(60):
+            logs.observe(chunk, float(second), sent=False, armed=True)
+            time.sleep(0.002)  # let the writer thread keep up, as a disk does
+    logs.observe(b"", 60.0, sent=False, armed=False)
+    (flight,) = logs.written
+    assert not (tmp_path / A).exists()  # deleted first, while the flight went on
+    assert [p.name for p in tmp_path.iterdir()] == [flight.name]
+    assert 1000 < flight.stat().st_size < 1000 + 11 * len(chunk) * 2  # stopped at a check
+    warned = [r.getMessage() for r in caplog.records]
+    assert warned == [f"flight log {flight} reached recording.max_total_mb (0.001 MB): the rest "
+                      "of this flight is not logged"]
+
+
+def test_check_config_warns_about_a_flight_log_folder_it_cannot_write(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    config = tmp_path / "config.yaml"
+    config.write_text(f"camera:\n  source: none\nrecording:\n  folder: {blocker}/flights\n")
+    assert check_config_main(config) == 0
+    out, err = capsys.readouterr()
+    assert f"flight logs in {blocker}/flights (at most 1000 MB)" in out
+    assert err == (f"warning: recording.folder: {blocker} is not a folder: the daemon would "
+                   "fly without flight logs\n")
+    config.write_text("camera:\n  source: none\nrecording:\n  flight_logs: false\n"
+                      f"  folder: {blocker}/flights\n")
+    assert check_config_main(config) == 0
+    out, err = capsys.readouterr()
+    assert "flight logs off" in out and err == ""
