@@ -79,7 +79,8 @@ def test_the_wheel_installs_no_extra_and_carries_the_files_the_install_needs(dro
     data = Path(_run([str(drone / "avoidd"), "--data-dir"]).stdout.strip())
     assert not data.resolve().is_relative_to(ROOT), data
     for name in ("config.yaml", "systemd/avoidd.service", "systemd/avoidd.sysusers.conf",
-                 "worlds/dense_field.yaml", "missions/dense_field.waypoints"):
+                 "systemd/mavlink-router/main.conf", "worlds/dense_field.yaml",
+                 "missions/dense_field.waypoints"):
         assert (data / name).read_bytes() == (ROOT / name).read_bytes(), name
 
 
@@ -280,7 +281,8 @@ def test_the_sdist_carries_what_the_readme_install_needs(tmp_path):
     with tarfile.open(tmp_path / name) as sdist:
         members = {m.split("/", 1)[1] for m in sdist.getnames() if "/" in m}
     for needed in ("setup.py", "config.yaml", "systemd/avoidd.service",
-                   "systemd/avoidd.sysusers.conf", "worlds/dense_field.yaml",
-                   "missions/dense_field.waypoints", "constraints/cp311.txt",
+                   "systemd/avoidd.sysusers.conf", "systemd/mavlink-router/main.conf",
+                   "worlds/dense_field.yaml", "missions/dense_field.waypoints",
+                   "constraints/cp311.txt",
                    "constraints/cp310.txt"):
         assert needed in members, needed
