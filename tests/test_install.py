@@ -79,7 +79,8 @@ def test_the_wheel_installs_no_extra_and_carries_the_files_the_install_needs(dro
     data = Path(_run([str(drone / "avoidd"), "--data-dir"]).stdout.strip())
     assert not data.resolve().is_relative_to(ROOT), data
     for name in ("config.yaml", "systemd/avoidd.service", "systemd/avoidd.sysusers.conf",
-                 "worlds/dense_field.yaml", "missions/dense_field.waypoints"):
+                 "systemd/mavlink-router/main.conf", "worlds/dense_field.yaml",
+                 "missions/dense_field.waypoints"):
         assert (data / name).read_bytes() == (ROOT / name).read_bytes(), name
 
 
@@ -134,6 +135,7 @@ def test_the_installed_daemon_waits_connects_flies_a_mission_and_stops_on_sigter
     config["link"]["url"] = f"udpin:127.0.0.1:{port}"
     socket_path = tmp_path / "camera.sock"
     config["camera"]["sim_socket"] = str(socket_path)
+    config["recording"]["folder"] = str(tmp_path / "flights")
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
     env = _env(PYTHONUNBUFFERED="1", HOME=str(tmp_path))
     daemon = Output(subprocess.Popen(
@@ -172,6 +174,7 @@ def test_the_installed_daemon_waits_connects_flies_a_mission_and_stops_on_sigter
     text = daemon.text()
     assert rc == 0, text
     assert "avoidd stopped" in text
+    assert len(list((tmp_path / "flights").glob("*.tlog"))) == 1, text  # the flight, logged
     assert "Traceback" not in text and "Error" not in text, text
     # Nothing routine at INFO every few seconds: each INFO message once (digits aside).
     info = [re.sub(r"[\d.]+", "N", line.split(" INFO ", 1)[1]) for line in on_the_ground
@@ -278,7 +281,8 @@ def test_the_sdist_carries_what_the_readme_install_needs(tmp_path):
     with tarfile.open(tmp_path / name) as sdist:
         members = {m.split("/", 1)[1] for m in sdist.getnames() if "/" in m}
     for needed in ("setup.py", "config.yaml", "systemd/avoidd.service",
-                   "systemd/avoidd.sysusers.conf", "worlds/dense_field.yaml",
-                   "missions/dense_field.waypoints", "constraints/cp311.txt",
+                   "systemd/avoidd.sysusers.conf", "systemd/mavlink-router/main.conf",
+                   "worlds/dense_field.yaml", "missions/dense_field.waypoints",
+                   "constraints/cp311.txt",
                    "constraints/cp310.txt"):
         assert needed in members, needed
