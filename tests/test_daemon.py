@@ -13,12 +13,16 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from avoidd.app import Daemon
 from avoidd.config import default_config
 from avoidd.mavlink.link_url import parse_link_url
 from avoidd.mavlink.transport import Link
 from avoidd.sim.ports import free_port
 from avoidd.systemd_notify import Notifier
+
+pytestmark = pytest.mark.realtime
 
 BIN = Path(sys.executable).parent
 

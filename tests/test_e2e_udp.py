@@ -37,7 +37,10 @@ MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or
     shutil.which("mavproxy.py")
 BIN = Path(sys.executable).parent
 
-pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed"),
+]
 
 
 

@@ -27,6 +27,8 @@ from avoidd.mission.wpl import read_wpl
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.ports import free_port
 
+pytestmark = pytest.mark.realtime
+
 ROOT = Path(__file__).resolve().parents[1]
 CONSTRAINTS = ROOT / "constraints"
 # Modules the extras bring; the runtime must never import them.

@@ -16,7 +16,10 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.options import SimOptions
 from avoidd.sim.position_control import BRAKE_ACCEL_FRACTION
 
-pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed"),
+]
 
 GUID_TIMEOUT_S = 0.5
 

@@ -29,7 +29,10 @@ from avoidd.mavlink.codec import Codec
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.ports import free_port
 
-pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed"),
+]
 
 ROOT = Path(__file__).resolve().parents[1]
 ROUTER_CONF = ROOT / "systemd" / "mavlink-router" / "main.conf"

@@ -95,7 +95,7 @@ class CommandDone:
     outcome: CommandOutcome
 
 
-Event = LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone
+Event = LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
 
 
 @dataclass(frozen=True)
@@ -148,6 +148,7 @@ class CompanionSession:
         self.mission: tuple[MissionItem, ...] | None = None
         self.messages_in = 0
         self.setpoints_sent = 0
+        self._text_id = 0  # the last multi-chunk STATUSTEXT's id (1..65535, then again)
         self.dropped_foreign = 0
         self.whole_frames = False  # each receive() holds whole frames (a UDP datagram)
         self._start_s = now
@@ -414,7 +415,8 @@ class CompanionSession:
         if len(chunks) == 1:
             self.send(self.codec.mav.statustext_encode(severity, chunks[0]))
             return
-        text_id = (hash(data) & 0xFFFE) + 1
+        self._text_id = self._text_id % 0xFFFF + 1  # 0 means 'not chunked'
+        text_id = self._text_id
         for seq, chunk in enumerate(chunks):
             self.send(self.codec.mav.statustext_encode(severity, chunk, text_id, seq))
 

@@ -233,7 +233,8 @@ def test_no_return_and_beyond_range_mark_nothing_occupied(intr: Intrinsics,
     p = pipeline(filters)
     depth = np.full((intr.height, intr.width), value, np.uint16)
     outcome = p.process(DepthFrame.checked(depth, intr, 1.0, 0))
-    assert outcome.status == ("empty" if fill == "zero" else outcome.status)
+    assert outcome.status == "empty" if fill == "zero" else \
+        outcome.status in ("empty", "inserted")  # free rays to the range, or nothing
     assert outcome.points == 0 and len(p.last_result.points_world) == 0
     assert len(occupied(p)) == 0
 

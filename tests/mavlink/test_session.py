@@ -170,3 +170,20 @@ def test_an_autopilot_that_never_answers_is_asked_three_times():
         session.receive(_heartbeat(ap), k * 0.5)
         asked += len(_param_requests(session, k * 0.5))
     assert asked == 3 * len(PARAMS_CHECKED)
+
+
+def test_chunked_statustext_ids_differ_per_message_and_repeat_run_to_run():
+    """A GCS joins chunks by id: two long messages must not share one, and the same flight
+    must send the same bytes in every process (a salted hash() did not)."""
+
+    def ids() -> list[int]:
+        session = CompanionSession(SessionSettings(), now=0.0)
+        session.receive(_heartbeat(Codec(1, 1)), 0.0)
+        session.poll(0.0)
+        for text in ("a" * 70, "b" * 70, "a" * 70):
+            session.statustext(text)
+        return [m.id for m in _sent(session, 0.1) if m.get_type() == "STATUSTEXT"]
+
+    first = ids()
+    assert len(first) == 6 and len({first[0], first[2], first[4]}) == 3 and 0 not in first
+    assert first == ids()

@@ -13,6 +13,8 @@ from avoidd.errors import LinkError
 from avoidd.mavlink.transport import SerialLink, TcpLink, make_link
 from avoidd.sim.ports import free_port
 
+pytestmark = pytest.mark.realtime
+
 
 async def _recv(link, timeout: float = 3.0) -> bytes:
     return await asyncio.wait_for(link.recv(), timeout)

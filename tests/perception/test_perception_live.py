@@ -7,6 +7,7 @@ import asyncio
 import dataclasses
 
 import numpy as np
+import pytest
 from perception_rig import WALL_3M, world_from_yaml
 
 from avoidd.app import Daemon
@@ -19,6 +20,8 @@ from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
+
+pytestmark = pytest.mark.realtime
 
 
 def test_the_daemon_maps_the_simulated_camera_through_its_worker(tmp_path):

@@ -39,6 +39,8 @@ from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
 
+pytestmark = pytest.mark.realtime
+
 LAT, LON = 45.0628, 7.6590
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 MISSION = [  # take off to 1.5 m, then 1.5 m towards the wall: the camera moves while it maps

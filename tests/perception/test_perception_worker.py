@@ -8,6 +8,10 @@ import subprocess
 import sys
 import time
 
+import pytest
+
+pytestmark = pytest.mark.realtime
+
 
 def test_the_perception_worker_exits_when_the_daemon_is_killed(tmp_path):
     """kill -9 of the daemon must not leave its perception process running forever."""

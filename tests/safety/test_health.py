@@ -157,9 +157,14 @@ def test_frozen_check_off_at_zero() -> None:
 
 @pytest.mark.parametrize("changes", [
     dict(link_age_s=0.0), dict(camera_age_s=0.0, camera_frozen_s=0.0), dict(pose_age_s=0.29)])
-def test_assess_is_pure(changes: dict[str, Any]) -> None:
+def test_assess_keeps_no_state(changes: dict[str, Any]) -> None:
+    """The verdict on the same inputs is the same after other inputs were judged: nothing
+    from one tick leaks into the next (the supervisor's state is passed in, not kept)."""
     inputs = given(**changes)
-    assert assess(inputs, LIMITS) == assess(inputs, LIMITS)
+    before = assess(inputs, LIMITS)
+    lost = assess(given(link_age_s=99.0, camera_age_s=99.0, pose_age_s=99.0), LIMITS)
+    assert lost != before
+    assert assess(inputs, LIMITS) == before
 
 
 # --- resuming after a link loss ----------------------------------------------------------

@@ -10,6 +10,7 @@ import logging
 import time
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil
 
 from avoidd.app import Daemon
@@ -26,6 +27,8 @@ from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
 from avoidd.systemd_notify import Notifier
+
+pytestmark = pytest.mark.realtime
 
 ROOT = Path(__file__).resolve().parents[2]
 OWN = 196

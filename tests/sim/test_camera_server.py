@@ -32,6 +32,8 @@ from avoidd.sim.ports import free_port
 from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World, load_world
 
+pytestmark = pytest.mark.realtime
+
 SMALL = CameraModel(width=64, height=48, fx=38.2, fy=38.2, cx=32.0, cy=24.0).without_noise()
 PERIOD = 1.0 / SMALL.fps
 

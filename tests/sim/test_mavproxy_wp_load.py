@@ -27,7 +27,10 @@ from avoidd.mission.items import MissionItem
 from avoidd.sim.ports import free_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
-pytestmark = pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="mavproxy.py not installed")
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="mavproxy.py not installed"),
+]
 
 WPL = """QGC WPL 110
 0\t1\t0\t16\t0\t0\t0\t0\t45.0628000\t7.6590000\t240.000000\t1

@@ -7,11 +7,15 @@ import json
 import socket
 from pathlib import Path
 
+import pytest
+
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
 from avoidd.sim.server import serve
+
+pytestmark = pytest.mark.realtime
 
 
 class _UdpPeer(asyncio.DatagramProtocol):
