@@ -79,7 +79,6 @@ def replan_settings(config: Config) -> ReplanSettings:
         # scene where RRTConnect finds nothing quickly.
         plan_budget_s=settings.feasible_budget_s + (0.0 if thesis_mode(config)
                                                     else p.refine_budget_s),
-        refine_budget_s=settings.refine_budget_s,
         predict_movers=p.predict_movers,
     )
 

@@ -51,8 +51,12 @@ class ReplanSettings:
     cruise_speed_m_s: float = 3.0
     airframe_half_m: tuple[float, float, float] = (0.3, 0.3, 0.15)
     plan_budget_s: float = 0.08  # feasible stage (or the whole solve in thesis mode)
-    refine_budget_s: float = 0.25
     predict_movers: bool = False  # plan against where tracked movers will be
+
+    @property
+    def refine_budget_s(self) -> float:
+        """The planner's own (planning.refine_budget_s): one value, not a second default."""
+        return self.planner.refine_budget_s
 
 
 @dataclass(frozen=True)

@@ -242,7 +242,7 @@ def test_a_refinement_cut_short_by_a_map_resumes_within_its_budget() -> None:
     # it is tried again after the map, until three quarters of its 0.25 s budget are spent.
     meter = ModelMeter()
     planner = FakePlanner()
-    r = Replanner(ReplanSettings(PlannerSettings(), refine_budget_s=0.25), planner,
+    r = Replanner(ReplanSettings(PlannerSettings(refine_budget_s=0.25)), planner,
                   build_world=lambda export, *_: FakeWorld(export.t_s), meter=meter)
     budgets = []
 
