@@ -1,7 +1,7 @@
 """The fault suite: one mission per fault, flown in memory with the simulated camera,
 perception and planning on board, with the fault injected, judged against the true world.
 
-Run: .venv/bin/python bench/faults.py [--faults a,b] [--jobs J] [--seed S]
+Run: .venv/bin/python bench/faults.py [--faults a,b] [--jobs J] [--seed S] [--config FILE]
 
 Every flight uses the smooth mode's config and the autopilot set up as the README asks
 (GUID_TIMEOUT 0.5 s). Link faults hit both directions of the daemon's link for the whole
@@ -53,7 +53,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.companion import GUID_TIMEOUT_MAX_S, Companion  # noqa: E402
-from avoidd.config import Config  # noqa: E402
+from avoidd.config import Config, load_config  # noqa: E402
 from avoidd.geo import GeoPoint  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mission.items import MissionItem  # noqa: E402
@@ -283,12 +283,14 @@ def _speed(flight: Flight) -> float:
     return math.hypot(t.vn_m_s, t.ve_m_s)
 
 
-def fly(fault: Fault, seed: int = 0) -> Run:
-    """Fly `fault`'s world and mission with the fault injected, and judge it."""
+def fly(fault: Fault, seed: int = 0, base: Config | None = None) -> Run:
+    """Fly `fault`'s world and mission with the fault injected, and judge it; `base`: the
+    config to fly instead of the shipped defaults (the suite still sets the camera mode and
+    guidance.mode)."""
     started = time.perf_counter()
     jitter = {} if seed else {"obstacle_jitter_m": 0.0, "goal_jitter_m": 0.0}
-    world, items = load_scenario(Scenario(fault.world, seed, **jitter))
-    config = scenario_config("smooth")
+    world, items = load_scenario(Scenario(fault.world, seed, **jitter), base)
+    config = scenario_config("smooth", base)
     pipes = _pipes(fault, seed)
     flight = make_flight(config=config, options=sim_options(fault, world.spec.home, seed),
                          world=world, camera_fps=CAMERA_FPS, **pipes)
@@ -529,9 +531,9 @@ def _per_fault(r: Run) -> dict:
     }
 
 
-def _run(job: tuple[str, int]) -> Run:
-    name, seed = job
-    return fly(BY_NAME[name], seed)
+def _run(job: tuple[str, int, Config | None]) -> Run:
+    name, seed, base = job
+    return fly(BY_NAME[name], seed, base)
 
 
 def main() -> int:
@@ -545,6 +547,9 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0,
                         help="varies the obstacles, the goal and every random fault; 0 flies "
                              "the shipped layouts")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="a config.yaml to fly instead of the shipped defaults (the "
+                             "suite still sets the camera mode and guidance.mode)")
     args = parser.parse_args()
     names = [n for n in args.faults.split(",") if n]
     unknown = sorted(set(names) - set(BY_NAME))
@@ -552,6 +557,7 @@ def main() -> int:
         parser.error(f"--faults: unknown {', '.join(unknown)}; known: {', '.join(BY_NAME)}")
     if args.seed < 0:
         parser.error("--seed must be >= 0")
+    base = load_config(args.config) if args.config else None
     one_process_per_core()
     jobs = max(1, args.jobs or os.cpu_count() or 1)
     print(f"fault suite: {len(names)} faults, seed {args.seed}, GUID_TIMEOUT "
@@ -559,7 +565,7 @@ def main() -> int:
     started = time.perf_counter()
     runs = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for r in pool.map(_run, [(n, args.seed) for n in names]):
+        for r in pool.map(_run, [(n, args.seed, base) for n in names]):
             runs.append(r)
             print(f"  {r.fault.name:<18} {r.fault.what:<46} "
                   f"{'ok' if r.finished else 'UNFINISHED'}{'  ' + r.error if r.error else ''}",
