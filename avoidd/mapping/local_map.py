@@ -105,9 +105,12 @@ class LocalMap:
                                         discretize=True)
 
     def clear_vehicle_box(self, center_world: np.ndarray) -> None:
-        """Mark the voxels of `settings.vehicle_clear_half_m` around the vehicle free: the
-        camera never sees the space beside and under its own airframe, yet the vehicle
-        itself proves nothing is there, and a planner must be able to start from it."""
+        """Mark the unknown voxels of `settings.vehicle_clear_half_m` around the vehicle free:
+        the camera never sees the space beside and under its own airframe, yet the vehicle
+        itself proves nothing is there, and a planner must be able to start from it. Voxels
+        seen occupied are left to the rays: the box is wider than the airframe and sits on
+        the position estimate, so a vehicle flying 0.1 m from a pole, or a noisy estimate,
+        would erase the pole (what moved away is carved by the rays that see through it)."""
         half = self.settings.vehicle_clear_half_m
         if half is None:
             return
@@ -117,7 +120,9 @@ class LocalMap:
         hi = np.floor((c + np.asarray(half)) / res)
         axes = [(np.arange(a, b + 1) + 0.5) * res for a, b in zip(lo, hi)]
         cells = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        self._tree.updateNodes(np.ascontiguousarray(cells), _FREE_LOG_ODDS)
+        cells = np.ascontiguousarray(cells)
+        unknown = cells[self._tree.getLabels(cells) == Occupancy.UNKNOWN]
+        self._tree.updateNodes(np.ascontiguousarray(unknown), _FREE_LOG_ODDS)
 
     def _track_rate(self, now_s: float) -> None:
         if self._last_insert_s is not None and now_s > self._last_insert_s:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from map_scenes import Box, frame, wall_x
@@ -9,6 +11,7 @@ from map_scenes import Box, frame, wall_x
 from avoidd.mapping.keys import box_voxel_centres
 from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.occupancy import Occupancy
+from avoidd.mapping.settings import MapSettings
 
 SENSOR = np.array([0.0, 0.0, -1.0])
 FLOOR = Box(np.array([-10.0, -10.0, 0.03]), np.array([10.0, 10.0, 0.2]))
@@ -91,3 +94,18 @@ def test_pruned_occupied_nodes_come_out_as_voxels():
 def test_memory_counts_are_positive_and_consistent(m):
     assert m.num_leaves > 0
     assert m.memory_bytes >= m.num_leaves * 16
+
+
+def test_the_vehicle_box_marks_unknown_free_and_keeps_what_was_seen_occupied():
+    """The box sits on the position estimate and is wider than the airframe: a pole beside
+    the vehicle stays in the map, the unseen space around the vehicle becomes free."""
+    settings = replace(MapSettings(), vehicle_clear_half_m=(0.6, 0.6, 0.4))
+    lm = LocalMap(settings, center_world=SENSOR)
+    for i in range(5):
+        lm.insert(frame(SENSOR, [wall_x(3.03)]), SENSOR, i / 30)
+    wall, behind = SENSOR + [3.05, 0.0, 0.0], SENSOR + [3.25, 0.0, 0.0]
+    assert lm.state_at(wall) == Occupancy.OCCUPIED
+    assert lm.state_at(behind) == Occupancy.UNKNOWN
+    lm.clear_vehicle_box(SENSOR + [2.7, 0.0, 0.0])
+    assert lm.state_at(wall) == Occupancy.OCCUPIED
+    assert lm.state_at(behind) == Occupancy.FREE
