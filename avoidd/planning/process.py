@@ -145,7 +145,7 @@ class PlannerProcess:
         self._send("cancel")
 
     def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
-        self._send("progress", reference, vehicle, velocity)
+        self._send("progress", reference, vehicle, velocity, now)
 
     def ready(self, now: float) -> bool:
         return not self._outbox.empty()

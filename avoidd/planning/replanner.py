@@ -24,6 +24,7 @@ from avoidd.planning.base import NED, Path, Planner, PlanningFailure
 from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld, parse_leaves
 from avoidd.planning.compute import WallMeter
 from avoidd.planning.polyline import cut, length, point_at, project
+from avoidd.planning.pose_noise import PoseNoise
 from avoidd.planning.settings import PlannerSettings
 from avoidd.planning.state_box import state_box
 
@@ -40,6 +41,9 @@ _LEAVE_M = 0.3
 # unseen space; farther up or down only through space seen free. The camera sees ahead, not
 # above or below the vehicle: a climb into the unseen is a climb into a ceiling nobody saw.
 _BAND_M = 0.5
+# Under 0.3 m of GPS noise the box facing its way (0.1 m of margin) touched a pole in the
+# fault suite while the disc (0.27 m beside the airframe) flew clean.
+_NOISE_SIGMAS = 2.0
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,7 @@ class Replanner:
         self._band: tuple[float, float] | None = None
         self.movers: MoverTracker | None = None  # made with the first map (its resolution)
         self.world_ms: list[float] = []
+        self.pose_noise = PoseNoise()
 
     # -- inputs --------------------------------------------------------------------------------
 
@@ -144,9 +149,13 @@ class Replanner:
     def cancel(self) -> None:
         self._leg = None
 
-    def progress(self, reference: NED, vehicle: NED, velocity: NED) -> None:
+    def progress(self, reference: NED, vehicle: NED, velocity: NED,
+                 now: float | None = None) -> None:
+        """`now` (any clock, seconds) lets the position's noise be measured (PoseNoise)."""
         self._reference, self._vehicle = tuple(reference), tuple(vehicle)
         self._speed = math.hypot(*velocity)
+        if now is not None:
+            self.pose_noise.update(now, vehicle, velocity)
 
     def on_map(self, export: MapExport) -> None:
         self._export = export
@@ -218,7 +227,7 @@ class Replanner:
         sweeps (`round_xy`), of the yaw-free half extents' radius; unseen space ruled out
         above and below the leg's altitude band (see _BAND_M)."""
         s = self.settings
-        oriented = s.planner.footprint == "oriented"
+        oriented = s.planner.footprint == "oriented" and self._noise_fits()
         half = (np.asarray(s.planner.box_size_m) / 2 if oriented
                 else np.asarray(s.planner.half_extents_yawfree))
         leaves = parse_leaves(export)
@@ -236,6 +245,13 @@ class Replanner:
             near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter,
             round_xy=True, oriented=oriented, band_down_m=self._band,
             rounding_m=min(ROUNDING_M, s.planner.margin_m))
+
+    def _noise_fits(self) -> bool:
+        """The box facing its way leaves `margin_m` beside the airframe: the position's
+        noise must fit in it (`_NOISE_SIGMAS` standard deviations), or the real airframe
+        is where nothing was checked; otherwise the disc swept at any yaw, wider by its
+        diagonal, is checked."""
+        return _NOISE_SIGMAS * self.pose_noise.std_m <= self.settings.planner.margin_m
 
     def _recheck(self, leg: _Leg, now: float, fresh_map: bool) -> list[Update]:
         assert leg.path is not None

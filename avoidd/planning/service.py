@@ -108,7 +108,7 @@ class InlinePlanning:
 
     def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
         if not self.down:
-            self.replanner.progress(reference, vehicle, velocity)
+            self.replanner.progress(reference, vehicle, velocity, now)
 
     def ready(self, now: float) -> bool:
         """Updates wait to be collected (the caller may act on them before its next tick).
