@@ -233,8 +233,9 @@ planning:
   # How the box is checked: "disc" checks the disc it sweeps at any yaw (its diagonal
   # across everything: a 0.8 m box needs a 1.3 m window); "oriented" faces it along the
   # path, as the vehicle's yaw does (its width across a window, and every heading it sweeps
-  # where the path turns). "oriented" passes 1.2 m windows and 1.6 m corridors, but in the
-  # fault suite it touched an obstacle under 0.3 m of GPS noise: see the README.
+  # where the path turns; the disc while the position's measured noise exceeds half the
+  # margin). "oriented" passes 1.2 m windows and 1.6 m corridors, but on the fault suite's
+  # seed 3 it touched a pole in 5 m/s of gusty crosswind: see the README.
   footprint: "disc"
   # The planning state space, a box around the vehicle and its goal, in metres (the thesis:
   # 20 x 20 x 4): length 2..200,
