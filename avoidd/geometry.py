@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# A point or vector in local NED, metres: what planning, guidance and the mission pass around.
+NED = tuple[float, float, float]
+
 # Columns are the camera axes seen in the body frame, for a camera looking forward, level.
 CAMERA_TO_BODY_FORWARD = np.array([[0.0, 0.0, 1.0],
                                    [1.0, 0.0, 0.0],

@@ -19,7 +19,8 @@ from avoidd.mapping.leaves import occupied_centres
 if TYPE_CHECKING:
     import fcl
 
-_DATA_MARKER = b"\ndata\n"
+# Where an OcTree stream's header ends and its node data starts (octomap's write()).
+OT_DATA_MARKER = b"\ndata\n"
 # Whether C `char` is unsigned here, as fcl's binding converts the stream to vector<char>:
 # unsigned on Linux on ARM, POWER and s390, signed on x86 and on Apple's arm64. A wrong guess
 # shows as fcl's OverflowError and is corrected once (see fcl_octree).
@@ -59,10 +60,10 @@ class MapExport:
 
 def data_stream(binary: bytes) -> bytes:
     """The node stream of a `writeBinary()` file: everything after the `data` header line."""
-    at = binary.find(_DATA_MARKER)
+    at = binary.find(OT_DATA_MARKER)
     if not binary.startswith(b"# Octomap OcTree binary file") or at < 0:
         raise ValueError("not an octomap writeBinary() file")
-    return binary[at + len(_DATA_MARKER):]
+    return binary[at + len(OT_DATA_MARKER):]
 
 
 def octree_from_snapshot(s: MapSnapshot) -> octomap.OcTree:

@@ -13,10 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
+from avoidd.geometry import NED
+
 if TYPE_CHECKING:
     from avoidd.planning.collision import CollisionWorld
 
-NED = tuple[float, float, float]
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,7 @@ from functools import lru_cache
 import numpy as np
 import octomap
 
-from avoidd.mapping.snapshot import MapExport
+from avoidd.mapping.snapshot import OT_DATA_MARKER, MapExport
 from avoidd.planning.base import NED
 from avoidd.planning.compute import WallMeter
 
@@ -58,7 +58,6 @@ _PAD_CELLS = 1  # see CollisionWorld.padded
 # Leaves this many voxels wide or more are rasterised by slicing, smaller ones by index.
 _SLICE_FROM = 8
 _OT_HEADER = b"# Octomap OcTree file"
-_DATA_MARKER = b"\ndata\n"
 _RECORD = np.dtype([("v", "<f4"), ("m", "u1")])
 _KEY_ORIGIN = 1 << 15  # octomap's key of voxel index 0
 _POPCOUNT = np.array([bin(m).count("1") for m in range(256)], dtype=np.int64)
@@ -229,10 +228,10 @@ def _ot_leaves(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     each other from there, and depths and keys add up along parents by pointer jumping
     (depth <= 16). ~5 ms for 60k nodes, where octomap's Python getters take ~20 ms.
     """
-    at = data.find(_DATA_MARKER)
+    at = data.find(OT_DATA_MARKER)
     if at < 0 or not data.startswith(_OT_HEADER) or b"\nid OcTree\n" not in data[:at + 1]:
         raise ValueError("not an octomap OcTree.write() stream")
-    rec = np.frombuffer(data, dtype=_RECORD, offset=at + len(_DATA_MARKER))
+    rec = np.frombuffer(data, dtype=_RECORD, offset=at + len(OT_DATA_MARKER))
     n = len(rec)
     if n == 0:
         return np.empty((0, 3), np.int64), np.empty(0, np.int64), np.empty(0, np.float32)

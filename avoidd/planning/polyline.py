@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-NED = tuple[float, float, float]
+from avoidd.geometry import NED
 
 
 def project(points: Sequence[NED], p: NED) -> tuple[float, float]:

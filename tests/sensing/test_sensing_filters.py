@@ -1,6 +1,4 @@
-import statistics
 
-import cv2
 import numpy as np
 import pytest
 
@@ -113,33 +111,19 @@ def test_ground_near_take_off_is_not_an_obstacle():
     assert np.sum(flying.points_world[:, 2] > -0.1) > 100  # the floor is seen as it is
 
 
-@pytest.fixture
-def one_opencv_thread():
-    """Time on one core, as the perception worker gets; restore OpenCV's global after."""
-    before = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    yield
-    cv2.setNumThreads(before)
-
-
-def test_noisy_frame_spurious_fraction_and_time(one_opencv_thread):
+def test_noisy_frame_spurious_fraction():
+    """The filters remove the flying pixels a noisy D435 frame has (its time per frame is
+    bench/perception.py's to measure, not a test's)."""
     depth = noisy_depth(D435_640, seed=0)
     camera, body = _at(3.0)
-    frame = _frame(depth)
-    times = []
-    for _ in range(15):
-        result = process(frame, camera, body, SETTINGS)
-        times.append(result.ms)
+    result = process(_frame(depth), camera, body, SETTINGS)
     scene = default_scene()
     spurious = spurious_fraction(camera.inverse().apply(result.points_world), scene)
     raw = spurious_fraction(back_project(depth, D435_640).astype(float), scene)
-    print(f"process median {statistics.median(times):.2f} ms, spurious {spurious:.4%} "
-          f"(raw {raw:.4%}), {len(result.points_world)} voxels")
     assert raw > 0.002  # the frame does have flying pixels to remove
     assert spurious <= 0.005
     assert len(result.points_world) > 2000
     assert result.kept_points <= result.raw_points
-    assert statistics.median(times) < 33.0  # the whole frame budget; ~4 ms measured here
 
 
 @pytest.mark.parametrize("value", [0, 65535])
