@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 import time
 from collections import deque
@@ -29,11 +30,16 @@ from avoidd.sim.camera_server import (
 )
 from avoidd.sim.depth_camera import CameraModel
 from avoidd.sim.shaping import wrap_pi
+from avoidd.sim.stream_requests import (
+    HEARTBEAT_EVERY_S,
+    StreamRequests,
+    camera_heartbeat,
+)
 from avoidd.sim.world import World
 
+log = logging.getLogger(__name__)
 HISTORY_S = 2.0  # pose samples kept for interpolation
 REBOOT_STEP_BACK_S = 1.0  # time_boot going back more than this: the autopilot restarted
-REQUEST_EVERY_S = 5.0  # wall seconds between heartbeats + stream-rate requests
 CAMERA_SYSTEM_ID = 1
 CAMERA_COMPONENT_ID = mavlink.MAV_COMP_ID_CAMERA
 
@@ -82,13 +88,13 @@ class ReportedPoses:
         self.reboots = 0
 
     def observe(self, msg: MAVLinkMessage) -> None:
+        """Follow the first autopilot heard: from its HEARTBEAT, since a stock ArduPilot
+        streams nothing else until asked, or from a pose report."""
         kind = msg.get_type()
-        if kind not in ("LOCAL_POSITION_NED", "ATTITUDE"):
-            return
         source = (msg.get_srcSystem(), msg.get_srcComponent())
-        if self.source is None and source[1] == mavlink.MAV_COMP_ID_AUTOPILOT1:
+        if self.source is None and _is_autopilot(msg):
             self.source = source
-        if source != self.source:
+        if source != self.source or kind not in ("LOCAL_POSITION_NED", "ATTITUDE"):
             return
         t_s = msg.time_boot_ms / 1000.0
         stream = self._position if kind == "LOCAL_POSITION_NED" else self._attitude
@@ -127,18 +133,31 @@ class ReportedPoses:
         return Pose.from_euler(tuple(position), roll, pitch, yaw)
 
 
+def _is_autopilot(msg: MAVLinkMessage) -> bool:
+    if msg.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
+        return False
+    if msg.get_type() == "HEARTBEAT":
+        return (msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+                and msg.type != mavlink.MAV_TYPE_GCS)
+    return msg.get_type() in ("LOCAL_POSITION_NED", "ATTITUDE")
+
+
 async def run_external_camera(link_url: str, world: World, model: CameraModel, mount: Pose,
                               socket_path: str, stop: asyncio.Event | None = None, *,
                               stream_rate_hz: float | None = 50.0,
+                              requests: StreamRequests | None = None,
                               in_process: bool = False) -> PublisherStats:
     """Serve frames of `world` from the pose the autopilot on `link_url` reports.
 
-    Every REQUEST_EVERY_S it sends a HEARTBEAT (so TCP and udpout peers know it) and, when
-    `stream_rate_hz` is set, asks for ATTITUDE and LOCAL_POSITION_NED at that rate with
-    MAV_CMD_SET_MESSAGE_INTERVAL (ArduPilot's default rates are too slow to follow a flight).
-    Rendering runs in a child process unless `in_process`, as for the built-in camera.
+    It sends a HEARTBEAT every second (so TCP and udpout peers know it) and, when
+    `stream_rate_hz` is set, asks the autopilot for ATTITUDE and LOCAL_POSITION_NED at that
+    rate (`StreamRequests`: a stock ArduPilot streams neither until asked); `requests`
+    replaces the default asker (tests shorten its timeouts). Rendering runs in a child
+    process unless `in_process`, as for the built-in camera.
     """
     stop = stop or asyncio.Event()
+    if requests is None and stream_rate_hz:
+        requests = StreamRequests(stream_rate_hz)
     link = make_link(link_url)
     await link.open()
     codec = Codec(CAMERA_SYSTEM_ID, CAMERA_COMPONENT_ID)
@@ -146,8 +165,9 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
     renderer = (ThreadRenderer if in_process else ProcessRenderer)(world, model)
     poses = ReportedPoses(model.fps)
     news = asyncio.Event()
-    receiver = asyncio.create_task(_receive(link, codec, poses, news), name="camera link")
-    last_request, requested_for = -math.inf, None
+    receiver = asyncio.create_task(_receive(link, codec, poses, requests, news),
+                                   name="camera link")
+    heartbeat_s = -math.inf
     try:
         await server.start()
         await renderer.start()
@@ -159,10 +179,18 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
             if receiver.done():
                 receiver.result()  # the link failed: raise why
             now = time.monotonic()
-            if now - last_request >= REQUEST_EVERY_S or poses.source != requested_for:
-                last_request, requested_for = now, poses.source
-                for out in _requests(codec, poses.source, stream_rate_hz):
-                    link.send(codec.encode(out))
+            if requests is not None:
+                out = requests.due(now, poses.source, codec.mav)
+                for note in requests.notes:
+                    log.info("external camera: %s", note)
+                requests.notes.clear()
+            elif now - heartbeat_s >= HEARTBEAT_EVERY_S:
+                heartbeat_s = now
+                out = [camera_heartbeat(codec.mav)]
+            else:
+                out = []
+            for msg in out:
+                link.send(codec.encode(msg))
             due = poses.due_frame()
             publisher.stats.skipped = poses.skipped
             if due is not None and publisher.has_clients:
@@ -178,27 +206,18 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
         await link.close()
 
 
-async def _receive(link: Link, codec: Codec, poses: ReportedPoses, news: asyncio.Event) -> None:
+async def _receive(link: Link, codec: Codec, poses: ReportedPoses,
+                   requests: StreamRequests | None, news: asyncio.Event) -> None:
     """Keep up with the link while a frame renders, so reports never queue up behind it."""
     while True:
         data = await link.recv()
         msgs = codec.decode(data)
         if msgs:
             link.confirm()  # a udpin link answers only a sender of real frames
+        now = time.monotonic()
         for msg in msgs:
             poses.observe(msg)
+            if requests is not None and (msg.get_srcSystem(),
+                                         msg.get_srcComponent()) == poses.source:
+                requests.observe(msg, now, CAMERA_COMPONENT_ID)
         news.set()
-
-
-def _requests(codec: Codec, source: tuple[int, int] | None,
-              rate_hz: float | None) -> list[MAVLinkMessage]:
-    mav = codec.mav
-    out = [mav.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                mavlink.MAV_STATE_ACTIVE)]
-    if source is not None and rate_hz:
-        interval_us = 1e6 / rate_hz
-        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
-            out.append(mav.command_long_encode(source[0], source[1],
-                                               mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
-                                               interval_us, 0, 0, 0, 0, 0))
-    return out
