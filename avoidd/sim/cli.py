@@ -1,5 +1,6 @@
 """`avoidd sim`: run the simulated vehicle over TCP and UDP until SIGINT or SIGTERM; or, as
-`avoidd sim gen-world` and `avoidd sim check-world`, make or check a world (`world_cli`).
+`avoidd sim gen-world` and `avoidd sim check-world`, make or check a world (`world_cli`); or,
+as `avoidd sim camera`, the depth camera for an external autopilot (`camera_cli`).
 
 Options arrive as strings and are checked here so a bad value gives one line naming the
 option (exit 2), instead of a traceback or argparse's usage dump.
@@ -17,6 +18,8 @@ from pathlib import Path
 
 from avoidd.geo import GeoPoint
 from avoidd.mavlink.signing import KeyFileError, read_key_file
+from avoidd.sim.camera_cli import add_command as add_external_camera_command
+from avoidd.sim.camera_cli import main as run_external_camera_command
 from avoidd.sim.camera_task import (
     CameraArgError,
     CameraSetup,
@@ -83,7 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing key file, as the daemon's link."
                              "signing_key_file: sign everything, drop unsigned frames")
     add_camera_arguments(parser)
-    add_world_commands(parser)
+    add_external_camera_command(add_world_commands(parser))
 
 
 def parse_config(args: argparse.Namespace) -> SimConfig:
@@ -123,6 +126,8 @@ def parse_config(args: argparse.Namespace) -> SimConfig:
 
 
 def main(args: argparse.Namespace) -> int:
+    if getattr(args, "sim_command", None) == "camera":
+        return run_external_camera_command(args)
     if getattr(args, "sim_command", None):
         return run_world_command(args)
     try:

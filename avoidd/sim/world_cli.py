@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from avoidd.config import default_config
 from avoidd.mission.wpl import WplError, read_wpl
@@ -28,8 +29,9 @@ from avoidd.sim.worldgen import (
 from avoidd.sim.yardstick import best_route, optimum_radius_m
 
 
-def add_commands(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="sim_command", metavar="{gen-world,check-world}",
+def add_commands(parser: argparse.ArgumentParser) -> Any:
+    """Add the world subcommands; return the subparsers, for `avoidd sim camera` to join."""
+    sub = parser.add_subparsers(dest="sim_command", metavar="{gen-world,check-world,camera}",
                                 help="instead of running the simulator (run without one)")
     gen = sub.add_parser("gen-world", help="write a generated world and its mission")
     gen.add_argument("kind", help=f"one of {', '.join(KINDS)}")
@@ -40,6 +42,7 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     check.add_argument("file", help="a world YAML file")
     check.add_argument("--mission", default=None, metavar="FILE",
                        help="a QGC WPL mission: also say whether the optimum route exists")
+    return sub
 
 
 def run(args: argparse.Namespace) -> int:
