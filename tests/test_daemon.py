@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from avoidd.app import Daemon
 from avoidd.config import default_config
 from avoidd.mavlink.link_url import parse_link_url
@@ -137,3 +139,58 @@ def test_bad_config_exits_2_naming_the_key(tmp_path):
     assert result.returncode == 2
     assert "guidance.setpoint_rate_hz" in result.stderr
     assert "500" in result.stderr
+
+
+def _alive(procs) -> list:
+    """Those of `procs` still running (a zombie has exited: only its reaping is left)."""
+    import psutil
+
+    out = []
+    for p in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                out.append(p)
+    return out
+
+
+def test_kill_9_of_the_daemon_takes_every_child_with_it_within_a_second(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    port, camera_socket = free_port(), tmp_path / "camera.sock"
+    config = tmp_path / "config.yaml"
+    config.write_text(f"link:\n  url: udpin:127.0.0.1:{port}\n"
+                      f"camera:\n  source: sim\n  sim_socket: {camera_socket}\n")
+    world = Path(__file__).resolve().parents[1] / "worlds" / "single_obstacle.yaml"
+    sim = subprocess.Popen([str(BIN / "avoidd"), "sim", "--tcp-port", "0", "--udp-out",
+                            f"127.0.0.1:{port}", "--world", str(world), "--camera-socket",
+                            str(camera_socket), "--camera-resolution", "640x360"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    daemon = subprocess.Popen([str(BIN / "avoidd"), "run", "--config", str(config)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    children: list = []
+    try:
+        names: set[str] = set()
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end:  # perception, planner and the resource tracker
+            children = psutil.Process(daemon.pid).children(recursive=True)
+            names = {" ".join(c.cmdline()) for c in _alive(children)}
+            if len(children) >= 3 and any("resource_tracker" in n for n in names):
+                break
+            time.sleep(0.2)
+        assert len(children) >= 3, names
+        time.sleep(6.0)  # connected, frames mapped, the planner at work
+        children = psutil.Process(daemon.pid).children(recursive=True)
+        # Stalled first (as on a starved CPU): what the children send meanwhile fills the
+        # pipes nobody reads, so a child that leaves normally would hang in its queues' exit.
+        daemon.send_signal(signal.SIGSTOP)
+        time.sleep(3.0)
+        daemon.kill()
+        daemon.wait(5)
+        time.sleep(1.5)
+        assert not _alive(children), [" ".join(p.cmdline()) for p in _alive(children)]
+    finally:
+        for p in _alive(children):
+            p.kill()
+        for p in (daemon, sim):
+            if p.poll() is None:
+                p.kill()
+                p.wait()

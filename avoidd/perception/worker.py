@@ -24,7 +24,7 @@ from pathlib import Path
 
 import cv2
 
-from avoidd.child_process import drain, stop_child
+from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.log_setup import setup_logging
@@ -68,6 +68,7 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     """The worker's loop. `camera` (two shared doubles, NaN for none) gets each frame's
     arrival and since when frames repeat, for the daemon's health check to read at once:
     through the reports they would arrive a report period late."""
+    die_with_parent()
     setup_logging(log_level, "perception")
     # One core's worth of work: OpenCV's and OpenBLAS's thread pools only fight the MAVLink
     # process for the other core (OpenBLAS is limited through the environment at spawn).

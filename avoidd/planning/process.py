@@ -19,7 +19,7 @@ import os
 import queue
 from typing import Any
 
-from avoidd.child_process import drain, stop_child
+from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.log_setup import setup_logging
@@ -36,6 +36,7 @@ def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Que
                  clock: Clock, log_level: str = "INFO", alive=None) -> None:
     """The process's loop; `alive` (a shared double) gets the clock's time every turn, so a
     planner stuck in a solve or gone shows as silent to the daemon's health check."""
+    die_with_parent()
     setup_logging(log_level, "planner")
     from avoidd.planning.from_config import make_replanner
     from avoidd.planning.ompl_log import route_ompl_log

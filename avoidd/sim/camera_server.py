@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from avoidd.child_process import die_with_parent
 from avoidd.geometry import Pose
 from avoidd.sensing.wire import FrameHeader, pack_frame
 from avoidd.sim.depth_camera import CameraModel, render
@@ -180,6 +181,7 @@ _worker: dict = {}
 
 
 def _worker_start(spec: WorldSpec, model: CameraModel) -> None:
+    die_with_parent()  # a killed simulator or camera leaves no renderer behind
     os.nice(5)  # when CPU is short, the vehicle's loop (and the daemon) win; frames skip
     _worker.update(world=World(spec), model=model, rng=model.rng())
 
