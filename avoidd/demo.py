@@ -46,6 +46,7 @@ from avoidd.systemd_notify import Notifier
 
 DEMO_MISSION = data_path("missions", "dense_field.waypoints")
 DEMO_WORLD = data_path("worlds", "dense_field.yaml")
+AIRBORNE_M = 1.0  # climbed above this: the vehicle flew, so a disarm after it is the end
 
 
 @dataclass(frozen=True)
@@ -178,14 +179,34 @@ async def _script(gcs: GroundStation, clock: Clock, items: list[MissionItem],
     print(f"uploaded {len(items)} mission items")
     gcs.set_mode(CopterMode.GUIDED, clock.now())
     await _wait(clock, lambda: gcs.vehicle_mode == CopterMode.GUIDED, 10, "GUIDED")
+    end = clock.now() + timeout_s
+    while True:
+        await _arm(gcs, clock)
+        print("armed in GUIDED: avoidd takes over")
+        climbed = False
+
+        def landed_after_flight() -> bool:
+            nonlocal climbed
+            position = gcs.local_position
+            climbed = climbed or (position is not None and -position[2] > AIRBORNE_M)
+            return not gcs.vehicle_armed
+
+        await _wait(clock, landed_after_flight, end - clock.now(), "the end of the mission")
+        if climbed:
+            return
+        # The autopilot disarms a vehicle left on the ground (DISARM_DELAY), as when the
+        # daemon waits for a camera late to start (a busy CPU): arm again, as a pilot would.
+        print("disarmed on the ground before taking off (avoidd waiting for its camera?): "
+              "arming again")
+
+
+async def _arm(gcs: GroundStation, clock: Clock) -> None:
     end = clock.now() + 60
     while not gcs.vehicle_armed:  # arming is refused until the EKF has a position
         if clock.now() > end:
             raise TimeoutError("demo: the vehicle would not arm")
         gcs.arm(clock.now())
         await clock.sleep(1.0)
-    print("armed in GUIDED: avoidd takes over")
-    await _wait(clock, lambda: not gcs.vehicle_armed, timeout_s, "the end of the mission")
 
 
 def main(args: argparse.Namespace) -> int:
