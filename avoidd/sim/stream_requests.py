@@ -5,13 +5,16 @@ ArduPilot Copter streams nothing but HEARTBEAT and STATUSTEXT on a port whose SR
 LOCAL_POSITION_NED and ATTITUDE, and falls back to REQUEST_DATA_STREAM (ArduPilot's
 MAV_DATA_STREAM_POSITION holds LOCAL_POSITION_NED, EXTRA1 holds ATTITUDE; it sends no ACK for
 it) when the command is refused, or when the streams have not come within `fallback_after_s`.
-While the autopilot is heard but a stream stops (a reboot forgets the intervals, another
-ground station turned them off) it asks again; after a link loss (nothing heard for
-`lost_after_s`) it waits for the autopilot and then asks again. Time is passed in.
+A stream flows when it arrives at half the rate asked or more (a port set to a few Hz is too
+slow to follow a flight). While the autopilot is heard but a stream stops or slows (a reboot
+forgets the intervals, another ground station turned them down) it asks again; after a link
+loss (nothing heard for `lost_after_s`) it waits for the autopilot, then asks again. Time is
+passed in.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
@@ -22,6 +25,7 @@ _DATA_STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA
 INTERVAL, DATA_STREAM = "SET_MESSAGE_INTERVAL", "REQUEST_DATA_STREAM"
 HEARTBEAT_EVERY_S = 1.0  # so a udpout or TCP peer knows the camera is there
 RETRY_EVERY_S = 1.0  # an unanswered request is sent again this often (UDP loses packets)
+RATE_WINDOW_S = 1.0  # a stream's rate is what arrived in this long
 
 
 def camera_heartbeat(mav: Any) -> MAVLinkMessage:
@@ -45,7 +49,7 @@ class StreamRequests:
         self.requests_sent = 0
         self.notes: list[str] = []  # what changed and why, for the caller to log
         self._heard_s: float | None = None  # anything from the autopilot
-        self._seen_s: dict[str, float] = {}
+        self._arrivals: dict[str, deque[float]] = {k: deque() for k in POSE_KINDS}
         self._asking_since_s: float | None = None
         self._sent_s = -float("inf")
         self._heartbeat_s = -float("inf")
@@ -57,7 +61,7 @@ class StreamRequests:
         self._heard_s = now
         kind = msg.get_type()
         if kind in POSE_KINDS:
-            self._seen_s[kind] = now
+            self._arrivals[kind].append(now)
         elif (kind == "COMMAND_ACK" and self.method == INTERVAL
               and msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
               and getattr(msg, "target_component", 0) in (0, own_component)
@@ -93,11 +97,11 @@ class StreamRequests:
         if self._lost:
             self._lost = False
             self.notes.append("autopilot heard again")
-        both = all(now - self._seen_s.get(k, -float("inf")) <= self.silent_after_s
-                   for k in POSE_KINDS)
+        both = all(self._arrives(k, now) for k in POSE_KINDS)
         if self.flowing and not both:
             self.flowing = False
-            self.notes.append(f"pose streams stopped for {self.silent_after_s:g} s: asking again")
+            self.notes.append(f"pose streams stopped or below {self.rate_hz / 2:g} Hz: "
+                              "asking again")
         if both and not self.flowing:
             self.flowing, self._asking_since_s = True, None
             self.notes.append(f"pose streams flowing ({self.method})")
@@ -111,6 +115,16 @@ class StreamRequests:
             self.method = DATA_STREAM if self.method == INTERVAL else INTERVAL
             self.notes.append(f"{why}: trying {self.method}")
             self._start(now)
+
+    def _arrives(self, kind: str, now: float) -> bool:
+        """Whether `kind` came in the last silent_after_s, at half the rate asked or more."""
+        times = self._arrivals[kind]
+        while times and now - times[0] > max(RATE_WINDOW_S, self.silent_after_s):
+            times.popleft()
+        if not times or now - times[-1] > self.silent_after_s:
+            return False
+        recent = sum(1 for t in times if now - t <= RATE_WINDOW_S)
+        return recent >= max(1.0, self.rate_hz * RATE_WINDOW_S / 2)
 
     def _start(self, now: float) -> None:
         self._asking_since_s = now

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from avoidd.geometry import camera_mount, rotation_from_euler
-from avoidd.mavlink.codec import Codec
+from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.sensing.wire import HEADER, FrameHeader, pack_frame, unpack_depth, unpack_header
 from avoidd.sim.camera_server import CameraServer
 from avoidd.sim.camera_task import (
@@ -336,7 +336,9 @@ def test_external_camera_renders_the_reported_pose(tmp_path: Path) -> None:
     assert frames[0][1][24, 32] == 1900  # from 1 m north, 0.1 m forward, to the wall at 3 m
     kinds = {m.get_type() for m in sent_back}
     assert "HEARTBEAT" in kinds
-    assert "COMMAND_LONG" not in kinds  # it streamed unasked: nothing to ask for
+    intervals = [m for m in sent_back if m.get_type() == "COMMAND_LONG"]
+    assert {int(m.param1) for m in intervals} == {mavlink.MAVLINK_MSG_ID_ATTITUDE,
+                                                  mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED}
 
 
 # --- `avoidd sim` options --------------------------------------------------------------------

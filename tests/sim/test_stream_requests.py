@@ -132,6 +132,14 @@ def test_frames_flow_once_a_silent_autopilot_is_asked(interval: str, method: str
     assert camera.requests.requests_sent == sent_by_then  # flowing: no more asking
 
 
+def test_streams_too_slow_to_follow_a_flight_are_asked_up() -> None:
+    copter, camera = QuietCopter("ack"), Camera(StreamRequests(20.0))
+    copter.rates_hz.update({"LOCAL_POSITION_NED": 4.0, "ATTITUDE": 4.0})  # a port's SRn_ rates
+    _fly(copter, camera, 0.0, 3.0)
+    assert copter.asked_with == {INTERVAL} and copter.rates_hz["ATTITUDE"] == 20.0
+    assert camera.requests.flowing
+
+
 def test_a_ground_station_heartbeat_is_not_taken_for_the_autopilot() -> None:
     gcs = Codec(255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
     poses = ReportedPoses(fps=30.0)
