@@ -194,3 +194,29 @@ def test_kill_9_of_the_daemon_takes_every_child_with_it_within_a_second(tmp_path
             if p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+def test_kill_9_of_the_simulator_takes_its_camera_renderer_with_it(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    world = Path(__file__).resolve().parents[1] / "worlds" / "single_obstacle.yaml"
+    sim = subprocess.Popen([str(BIN / "avoidd"), "sim", "--tcp-port", "0", "--world",
+                            str(world), "--camera-socket", str(tmp_path / "camera.sock"),
+                            "--camera-resolution", "640x360"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    children: list = []
+    try:
+        end = time.monotonic() + 30.0
+        while len(children) < 2 and time.monotonic() < end:  # the renderer and the tracker
+            children = _alive(psutil.Process(sim.pid).children(recursive=True))
+            time.sleep(0.2)
+        assert len(children) >= 2
+        sim.kill()
+        sim.wait(5)
+        time.sleep(1.5)
+        assert not _alive(children), [" ".join(p.cmdline()) for p in _alive(children)]
+    finally:
+        for p in _alive(children):
+            p.kill()
+        if sim.poll() is None:
+            sim.kill()
+            sim.wait()
