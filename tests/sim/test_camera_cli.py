@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
+import subprocess
+import sys
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
+from avoidd.sensing.wire import HEADER, unpack_header
 from avoidd.sim import camera_cli, cli
+from avoidd.sim.ports import free_port
+
+BIN = Path(sys.executable).parent
 
 
 def _parse(*argv: str) -> argparse.Namespace:
@@ -50,3 +60,40 @@ def test_a_bad_world_file_names_its_line(tmp_path, capsys) -> None:
     assert cli.main(_parse("--master", "tcp:127.0.0.1:5760", "--world", str(world))) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--world" in err and "bad.yaml" in err
+
+
+@pytest.mark.realtime
+def test_the_command_serves_frames_of_the_simulators_vehicle(tmp_path) -> None:
+    port, sock = free_port(), tmp_path / "camera.sock"
+    sim = subprocess.Popen([str(BIN / "avoidd"), "sim", "--tcp-port", str(port)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    camera = subprocess.Popen([str(BIN / "avoidd"), "sim", "camera", "--master",
+                               f"tcp:127.0.0.1:{port}", "--world", "worlds/single_obstacle.yaml",
+                               "--camera-socket", str(sock), "--camera-resolution", "640x360"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    async def frames() -> list[int]:
+        deadline = time.monotonic() + 30.0
+        while not sock.exists() and time.monotonic() < deadline:
+            await asyncio.sleep(0.1)
+        reader, writer = await asyncio.open_unix_connection(str(sock))
+        stamps = []
+        while len(stamps) < 10:
+            header = unpack_header(await reader.readexactly(HEADER.size))
+            await reader.readexactly(header.payload_bytes)
+            stamps.append(header.t_boot_us)
+        writer.close()
+        return stamps
+
+    try:
+        stamps = asyncio.run(asyncio.wait_for(frames(), 60.0))
+        steps = np.diff(stamps) * 30 / 1e6  # frames at k / 30 s (late ones skipped)
+        assert np.all(steps >= 0.99) and np.allclose(steps, np.round(steps), atol=1e-4)
+        camera.terminate()
+        assert camera.wait(10) == 0
+        assert "following tcp:127.0.0.1" in camera.stderr.read()
+    finally:
+        for p in (camera, sim):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
