@@ -26,6 +26,10 @@ from avoidd.sim.world import World
 PREFIX = "avoidd: "
 
 
+# What the daemon says when it gives a mission up to the pilot (see avoidd.mission's leash).
+HELD_FOR_GOOD = "no way found to item"
+
+
 class FlightError(AssertionError):
     """The in-memory flight did not get where it should have; the message says where."""
 
@@ -64,8 +68,25 @@ class Flight:
                 return
         raise FlightError("the vehicle never armed")
 
-    def fly_to_end(self, timeout_s: float = 300) -> None:
-        if not self.harness.run_until(lambda: not self.sim.truth.armed, timeout_s):
+    def fly_to_end(self, timeout_s: float = 300, pilot_after_s: float | None = None) -> None:
+        """Until the vehicle disarms. With `pilot_after_s`, a mission the daemon gave up
+        ('no way found to item N: holding', the pilot's to decide) ends that long after, as
+        unfinished, instead of hovering out the timeout."""
+        seen = [0]
+        held: list[float] = []
+
+        def over() -> bool:
+            if not self.sim.truth.armed:
+                return True
+            if pilot_after_s is None:
+                return False
+            statustexts = self.gcs.statustexts
+            if not held and any(HELD_FOR_GOOD in t[4] for t in statustexts[seen[0]:]):
+                held.append(self.harness.now)
+            seen[0] = len(statustexts)
+            return bool(held) and self.harness.now >= held[0] + pilot_after_s
+
+        if not self.harness.run_until(over, timeout_s) or held:
             raise FlightError(f"the mission did not end; avoidd said: {self.texts()}")
         self.harness.run_for(0.5)  # let the 10 Hz track record the disarmed vehicle
 

@@ -56,6 +56,10 @@ class ScenarioError(ValueError):
     """A scenario whose world or mission cannot be found or read; one line naming it."""
 
 
+# A mission the daemon gave up to the pilot ends, unfinished, this long after it said so.
+PILOT_AFTER_S = 5.0
+
+
 @dataclass(frozen=True)
 class Scenario:
     world: str  # a shipped name, gen:KIND:SEED, or a world file's path
@@ -209,7 +213,7 @@ def run_scenario(scenario: Scenario, *, config: Config | None = None,
     try:
         flight.upload(items)
         flight.start()
-        flight.fly_to_end(timeout_s)
+        flight.fly_to_end(timeout_s, pilot_after_s=PILOT_AFTER_S)
     except FlightError as err:
         error = str(err)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
