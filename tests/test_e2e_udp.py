@@ -104,6 +104,7 @@ class StatusListener:
         self.sock.settimeout(0.2)
         self.port = self.sock.getsockname()[1]
         self.texts: list[str] = []
+        self.heartbeats = 0  # avoidd's (component 196)
         self._codec = Codec(255, 191)
         self._running = True
         threading.Thread(target=self._run, daemon=True).start()
@@ -115,8 +116,12 @@ class StatusListener:
             except OSError:
                 continue
             for msg in self._codec.decode(data):
-                if msg.get_type() == "STATUSTEXT" and msg.get_srcComponent() == 196:
+                if msg.get_srcComponent() != 196:
+                    continue
+                if msg.get_type() == "STATUSTEXT":
                     self.texts.append(msg.text)
+                elif msg.get_type() == "HEARTBEAT":
+                    self.heartbeats += 1
 
     def wait_for(self, text: str, timeout_s: float) -> None:
         end = time.monotonic() + timeout_s
@@ -143,6 +148,22 @@ def _wait_track(path: Path, done, timeout_s: float, what: str) -> list[TrackSamp
             return track
         time.sleep(0.1)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def start_mission(gcs: Process, status, track_path: Path) -> None:
+    """As a pilot at MAVProxy does: the demo mission uploaded (and avoidd saying it loaded
+    it, through `status`), GUIDED, then arm until the simulator's track says armed."""
+    gcs.wait_for("online system 1", 30)
+    gcs.send(f"wp load {DEMO}")
+    gcs.wait_for("Sent all", 30)
+    status.wait_for("avoidd: mission loaded", 30)
+    gcs.send("mode guided")
+    _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
+    end = time.monotonic() + 30
+    while not _track(track_path)[-1].armed:
+        assert time.monotonic() < end, "never armed"
+        gcs.send("arm throttle")
+        time.sleep(1.0)
 
 
 @dataclasses.dataclass
@@ -192,17 +213,7 @@ def armed_in_guided(tmp: Path, sim_args: Sequence[str] = ()) -> Iterator[Loopbac
                                    f"--out=udpout:127.0.0.1:{status.port}",
                                    "--no-state", "--nowait"], stdin=True, cwd=tmp)
         procs.append(gcs)
-        gcs.wait_for("online system 1", 30)
-        gcs.send(f"wp load {DEMO}")
-        gcs.wait_for("Sent all", 30)
-        status.wait_for("avoidd: mission loaded", 30)
-        gcs.send("mode guided")
-        _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
-        end = time.monotonic() + 30
-        while not _track(track_path)[-1].armed:
-            assert time.monotonic() < end, "never armed"
-            gcs.send("arm throttle")
-            time.sleep(1.0)
+        start_mission(gcs, status, track_path)
         yield Loopback(track_path, run, status, daemon, gcs, procs)
     finally:
         for p in reversed(procs):

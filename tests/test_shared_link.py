@@ -19,14 +19,11 @@ import contextlib
 import selectors
 import socket
 import threading
-import time
 from pathlib import Path
 
 import pytest
-from test_e2e_udp import BIN, DEMO, MAVPROXY, Process, _track, _wait_track
+from test_e2e_udp import BIN, MAVPROXY, Process, StatusListener, _wait_track, start_mission
 
-from avoidd.mavlink.codec import Codec
-from avoidd.mavlink.copter import CopterMode
 from avoidd.sim.ports import free_port
 
 pytestmark = [
@@ -81,46 +78,6 @@ class Router:
             sock.close()
 
 
-class GcsTap:
-    """What reaches the ground station from avoidd (component 196): MAVProxy's `--out`
-    repeats everything its master link hears, so this is what the GCS endpoint saw."""
-
-    def __init__(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.2)
-        self.port = self.sock.getsockname()[1]
-        self.texts: list[str] = []
-        self.heartbeats = 0
-        self._codec = Codec(255, 191)
-        self._running = True
-        threading.Thread(target=self._run, daemon=True).start()
-
-    def _run(self) -> None:
-        while self._running:
-            try:
-                data = self.sock.recv(65536)
-            except OSError:
-                continue
-            for msg in self._codec.decode(data):
-                if msg.get_srcComponent() != 196:
-                    continue
-                if msg.get_type() == "STATUSTEXT":
-                    self.texts.append(msg.text)
-                elif msg.get_type() == "HEARTBEAT":
-                    self.heartbeats += 1
-
-    def wait_for(self, text: str, timeout_s: float) -> None:
-        end = time.monotonic() + timeout_s
-        while not any(text in t for t in self.texts):
-            assert time.monotonic() < end, f"the GCS never got {text!r}; got {self.texts}"
-            time.sleep(0.05)
-
-    def close(self) -> None:
-        self._running = False
-        self.sock.close()
-
-
 def _conf_ports() -> dict[str, tuple[str, int]]:
     """The shipped main.conf's UDP endpoints: name -> (mode, port)."""
     ends: dict[str, tuple[str, int]] = {}
@@ -159,7 +116,7 @@ def test_the_daemon_flies_the_demo_behind_a_router_and_the_gcs_sees_it(tmp_path)
                       "recording:\n  flight_logs: false\n")
     router = Router([("server", autopilot_port), ("normal", daemon_port),
                      ("server", gcs_port)])
-    tap = GcsTap()
+    tap = StatusListener()
     procs: list[Process] = []
     try:
         procs.append(Process("avoidd sim", [
@@ -172,17 +129,7 @@ def test_the_daemon_flies_the_demo_behind_a_router_and_the_gcs_sees_it(tmp_path)
                                    f"--out=udpout:127.0.0.1:{tap.port}", "--no-state",
                                    "--nowait"], stdin=True, cwd=tmp_path)
         procs.append(gcs)
-        gcs.wait_for("online system 1", 30)
-        gcs.send(f"wp load {DEMO}")
-        gcs.wait_for("Sent all", 30)
-        tap.wait_for("avoidd: mission loaded", 30)
-        gcs.send("mode guided")
-        _wait_track(track_path, lambda t: t[-1].mode == CopterMode.GUIDED, 10, "GUIDED")
-        end = time.monotonic() + 30
-        while not _track(track_path)[-1].armed:
-            assert time.monotonic() < end, "never armed"
-            gcs.send("arm throttle")
-            time.sleep(1.0)
+        start_mission(gcs, tap, track_path)
         tap.wait_for("avoidd: mission finished", 150)
         track = _wait_track(track_path, lambda t: t[-1].landed and not t[-1].armed, 30,
                             "landing")

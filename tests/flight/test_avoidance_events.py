@@ -8,6 +8,8 @@ import dataclasses
 import math
 from pathlib import Path
 
+import pytest
+
 from avoidd.config import default_config
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
@@ -15,7 +17,7 @@ from avoidd.mavlink.setpoints import MASK_VELOCITY_YAW, Setpoint
 from avoidd.mission.items import MissionItem
 from avoidd.planning.from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
-from avoidd.sim.in_memory import make_flight
+from avoidd.sim.in_memory import FlightError, make_flight
 from avoidd.sim.scenario import scenario_config
 from avoidd.sim.world import World
 from avoidd.sim.world_file import parse_world_text
@@ -186,6 +188,11 @@ def test_a_leg_that_gets_no_closer_gives_up_holds_and_tells_the_pilot(tmp_path):
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M
     assert f.sim.truth.armed and not f.sim.truth.landed
+    # The suites end such a mission as unfinished soon after, not at their timeout.
+    before = f.harness.now
+    with pytest.raises(FlightError, match="did not end"):
+        f.fly_to_end(60.0, pilot_after_s=2.0)
+    assert f.harness.now - before < 3.0
 
 
 def test_a_goal_inside_an_obstacle_is_repaired_to_free_space_next_to_it(tmp_path):
