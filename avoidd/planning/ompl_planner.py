@@ -118,11 +118,13 @@ class OmplPlanner:
             return Path(tuple(prefix if len(prefix) > 1 else prefix + [g]), source="straight")
         yaw_free = False
         if self.settings.staged:
-            result, padded_s = self._feasible(s, g, world, t0, deadline)
-            loose = world.yaw_free() if result is None else world
-            if loose is not world and loose.valid_point(*s) and loose.valid_everywhere(g):
-                result = self._quick(s, g, loose)
-                yaw_free = result is not None
+            result = self._disc_first(s, g, world)
+            yaw_free, padded_s = result is not None, 0.0
+            if result is None or _length(result[0]) > _DETOUR * math.dist(s, g):
+                facing, padded_s = self._feasible(s, g, world, t0, deadline)
+                if facing is not None and (result is None or _cost(facing[0], world)
+                                           < _cost(result[0], world) / _DETOUR):
+                    result, yaw_free = facing, False
             if result is None:
                 # Without the spare voxel the plan gets its whole budget still: a hard scene
                 # (a tight gap) needs the fallback planner, which comes last.
@@ -200,6 +202,23 @@ class OmplPlanner:
                                        f"no valid state within {radius:.1f} m of the goal")
             goal = fixed
         return prefix, start, goal
+
+    def _disc_first(self, s: NED, g: NED, world: CollisionWorld
+                    ) -> tuple[list[NED], str] | None:
+        """With the box facing its way (`oriented`), first the bounded stages for the disc
+        it sweeps at any yaw (with the spare voxel, then without): that path keeps the
+        box's diagonal clear whatever the yaw does (a gust, a yaw that lags the turn), so
+        the box facing its way, with only its margin beside the airframe, flies only where
+        the disc finds no way or a much longer one (a window, a narrow corridor)."""
+        disc = world.yaw_free()
+        if disc is world or not (disc.valid_point(*s) and disc.valid_everywhere(g)):
+            return None
+        padded = disc.padded()
+        if padded.valid_point(*s) and padded.valid_everywhere(g):
+            found = self._quick(s, g, padded, cells=False)
+            if found is not None:
+                return found
+        return self._quick(s, g, disc)
 
     def _feasible(self, s: NED, g: NED, world: CollisionWorld, t0: float, deadline: float
                   ) -> tuple[tuple[list[NED], str] | None, float]:

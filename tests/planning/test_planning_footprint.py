@@ -208,3 +208,20 @@ def test_a_vertical_motion_is_checked_at_every_yaw(dense):
             for yaw in np.linspace(0, math.pi, 9):
                 assert not drone.collides(p, yaw)
     assert checked > 20
+
+
+@pytest.mark.parametrize("width_m, facing", [(1.2, True), (2.4, False)])
+def test_the_box_faces_its_way_only_where_the_disc_finds_no_way(width_m, facing):
+    """With `oriented`, a path is planned for the disc the box sweeps at any yaw where one
+    exists (its diagonal stays clear whatever the yaw does); the box facing its way, with
+    only its margin beside the airframe, flies the 1.2 m window the disc cannot pass."""
+    from avoidd.planning.base import Path
+    from avoidd.planning.ompl_planner import OmplPlanner
+
+    world = _world(_window_tree(width_m, width_m))
+    path = OmplPlanner(SETTINGS).plan((0.0, 0.0, ALT), (6.0, 0.0, ALT), world, 1.0)
+    assert isinstance(path, Path), path
+    assert path.yaw_free is not facing
+    assert world.for_path(path).path_valid(path.points)
+    assert world.path_valid(path.points)
+    assert world.yaw_free().path_valid(path.points) is not facing
