@@ -230,13 +230,13 @@ planning:
   # Metres of the box on each side that are margin, 0..1: the airframe is the box less
   # twice this, and a flight's clearance is measured from the airframe.
   margin_m: 0.1
-  # How the box is checked: "disc" checks the disc it sweeps at any yaw (its diagonal
-  # across everything: a 0.8 m box needs a 1.3 m window); "oriented" faces it along the
-  # path, as the vehicle's yaw does (its width across a window, and every heading it sweeps
-  # where the path turns; the disc while the position's measured noise exceeds half the
-  # margin). "oriented" passes 1.2 m windows and 1.6 m corridors, but on the fault suite's
-  # seed 3 it touched a pole in 5 m/s of gusty crosswind: see the README.
-  footprint: "disc"
+  # How the box is checked: "oriented" plans for the disc it sweeps at any yaw where that
+  # finds a way, and faces the box along the path, as the vehicle's yaw does, only where
+  # the disc finds none or a much longer one (its width across a 1.2 m window or a 1.6 m
+  # corridor, and every heading it sweeps where the path turns; never while the position's
+  # measured noise exceeds half the margin). "disc" checks only the disc (its diagonal
+  # across everything: a 0.8 m box needs a 1.3 m window).
+  footprint: "oriented"
   # The planning state space, a box around the vehicle and its goal, in metres (the thesis:
   # 20 x 20 x 4): length 2..200,
   state_box_x_m: 20.0

@@ -364,7 +364,7 @@ class PlanningConfig(_Section):
     box_z_m: float = _setting(0.5, "drone box height", min=0.05, max=5)
     margin_m: float = _setting(0.1, "part of the box on each side that is margin", min=0,
                                max=1)
-    footprint: str = _setting("disc", "the disc the box sweeps at any yaw, or the box "
+    footprint: str = _setting("oriented", "the disc the box sweeps at any yaw, or the box "
                               "checked facing along the path", choices=("disc", "oriented"))
     state_box_x_m: float = _setting(20.0, "planning state space length (north)", min=2,
                                     max=200)

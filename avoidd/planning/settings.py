@@ -31,7 +31,7 @@ class PlannerSettings:
     min_down_m: float | None = None
     max_down_m: float | None = None
     fence_radius_m: float | None = None
-    footprint: str = "disc"  # or "oriented" (see planning.footprint in config.yaml)
+    footprint: str = "oriented"  # or "disc" (see planning.footprint in config.yaml)
     margin_m: float = 0.1  # of box_size_m on each side
 
     def __post_init__(self) -> None:
