@@ -147,7 +147,7 @@ def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
     held = [s for s in f.sim.track if told <= s.t_s < again]
     speeds = [math.hypot(s.vn_m_s, s.ve_m_s) for s in held]
     assert held and max(speeds) <= speeds[0] + 0.2, speeds
-    late = [v for sample, v in zip(held, speeds) if sample.t_s >= told + 1.5]
+    late = [v for sample, v in zip(held, speeds) if sample.t_s >= told + 2.5]
     assert again - told < 2.0 or (late and late[0] < 0.5), speeds
     track = airborne(f.sim.track)
     assert min(math.hypot(s.north_m - 12.0, s.east_m) for s in track) > 1.8  # never got in

@@ -9,6 +9,7 @@ from planning_scenes import RES, SETTINGS, add_box, carve
 
 from avoidd.planning.base import Path
 from avoidd.planning.collision import Bounds, CollisionWorld
+from avoidd.planning.grid_search import UNSEEN_COST
 from avoidd.planning.ompl_planner import OmplPlanner
 from avoidd.planning.settings import PlannerSettings
 
@@ -123,9 +124,13 @@ def test_a_seen_opening_beats_a_shorter_way_through_the_unseen():
     priced = planner.plan(start, goal, _world(tree), 1.0)
     assert isinstance(priced, Path), priced
     assert _crossing_east_m(priced.points) < -1.7  # the seen gap
-    blind = planner.plan(start, goal, _world(tree, band=None), 1.0)
-    assert isinstance(blind, Path), blind
-    assert _crossing_east_m(blind.points) > 2.4  # unseen counted free: the shorter one
+    # Through the unseen east gap is valid and shorter, but dearer with the unseen priced.
+    east = [start, (1.0, 3.2, -1.5), (4.6, 3.2, -1.5), goal]
+    world = _world(tree)
+    assert world.path_valid(east)
+    assert Path(tuple(east)).length_m < priced.length_m
+    assert world.priced_m(np.array(east), UNSEEN_COST) > \
+        world.priced_m(np.array(priced.points), UNSEEN_COST)
 
 
 def test_the_scalar_check_agrees_with_the_vector_one_off_the_band():

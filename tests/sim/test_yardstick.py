@@ -90,9 +90,9 @@ def test_generated_corridors_are_judged_under_their_ceiling() -> None:
 
 
 def test_the_footprint_is_the_planners() -> None:
-    # The shipped config checks the disc the box sweeps: half its diagonal; "oriented":
-    # half its width.
-    assert optimum_radius_m(default_config()) == pytest.approx(math.hypot(0.8, 0.8) / 2)
+    # The shipped config ("oriented") may pass where the box fits facing its way: half its
+    # width; "disc": half its diagonal.
+    assert optimum_radius_m(default_config()) == pytest.approx(0.4)
     oriented = SimpleNamespace(planning=SimpleNamespace(box_x_m=0.8, box_y_m=0.7,
                                                         footprint="oriented"))
     assert optimum_radius_m(oriented) == pytest.approx(0.35)
