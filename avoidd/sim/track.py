@@ -41,6 +41,8 @@ def append_sample(f, sample: TrackSample) -> None:
 def read_track(path: Path) -> Iterator[TrackSample]:
     with path.open() as f:
         for line in f:
+            if not line.endswith("\n"):
+                return  # the simulator is still writing it: read while it flies
             line = line.strip()
             if line:
                 yield TrackSample(**json.loads(line))
