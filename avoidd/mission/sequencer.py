@@ -70,6 +70,9 @@ _STILL_M_S = 0.5
 RESUME_STEADY_S = 1.0
 
 
+# How the GCS hears that a leg was given up to the pilot (the suites end such a mission on it).
+NO_WAY_FOUND = "no way found to item"
+
 class AutopilotPort(Protocol):
     def set_mode(self, mode: int, now: float) -> None: ...
     def command(self, command: int, params: tuple[float, ...], now: float) -> None: ...
@@ -684,7 +687,7 @@ class MissionSequencer:
         leg.follower = None
         self.planning.cancel()
         self._hold(here, now)
-        self.port.statustext(f"no way found to item {self._current_seq()}: holding", WARNING)
+        self.port.statustext(f"{NO_WAY_FOUND} {self._current_seq()}: holding", WARNING)
 
     def _hold(self, here: NED, now: float, face: NED | None = None) -> None:
         """Hold where the vehicle is when the hold begins (its last target may lie toward

@@ -11,6 +11,7 @@ from avoidd.companion import Companion
 from avoidd.config import Config, default_config
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.items import MissionItem
+from avoidd.mission.sequencer import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
 from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning
@@ -24,10 +25,6 @@ from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World
 
 PREFIX = "avoidd: "
-
-
-# What the daemon says when it gives a mission up to the pilot (see avoidd.mission's leash).
-HELD_FOR_GOOD = "no way found to item"
 
 
 class FlightError(AssertionError):
@@ -81,7 +78,7 @@ class Flight:
             if pilot_after_s is None:
                 return False
             statustexts = self.gcs.statustexts
-            if not held and any(HELD_FOR_GOOD in t[4] for t in statustexts[seen[0]:]):
+            if not held and any(NO_WAY_FOUND in t[4] for t in statustexts[seen[0]:]):
                 held.append(self.harness.now)
             seen[0] = len(statustexts)
             return bool(held) and self.harness.now >= held[0] + pilot_after_s
