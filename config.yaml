@@ -265,10 +265,13 @@ planning:
   stray_m: 1.0
   # Seconds: after a failed plan the vehicle holds and retries after this, 0.1..60.
   retry_s: 1.0
-  # Track what moves in the map (people, cars) and plan against where it will be over the
-  # next 2 s. Off by default: movers that turn back at the end of their walk still touch
-  # the vehicle (generated crossing worlds 0-9: 3 of 10; walking_people: 1 seed of 3).
-  predict_movers: false
+  # Track what moves in the map (people, cars), stop short of where it will be over the
+  # next seconds and step out of its way when it comes at the vehicle.
+  predict_movers: true
+  # m/s, 0.3..20: cruise at most this for 20 s after something was seen to move. A mover
+  # crossing from beside the camera's view is mapped within its range (perception.max_depth_m)
+  # and tracked a few maps later; slower, the vehicle can still stop short of it.
+  mover_speed_m_s: 2.0
   # The leash on wandering. A leg that has flown this many times its straight length (plus
   # 5 m) and got no closer for 5 s, 1.5..100,
   max_detour: 4.0

@@ -390,8 +390,10 @@ class PlanningConfig(_Section):
                               min=0.2, max=20)
     retry_s: float = _setting(1.0, "after a failed plan, hold and retry after this",
                               min=0.1, max=60)
-    predict_movers: bool = _setting(False, "track what moves in the map and plan against "
-                                    "where it will be (see the README: not yet the default)")
+    predict_movers: bool = _setting(True, "track what moves in the map, stop short of where "
+                                    "it will be and step out of its way")
+    mover_speed_m_s: float = _setting(2.0, "cruise at most this for 20 s after something was "
+                                      "seen to move", min=0.3, max=20)
     max_detour: float = _setting(4.0, "hold when a leg has flown this many times its "
                                  "straight length without getting closer", min=1.5, max=100)
     no_progress_s: float = _setting(30.0, "hold when a leg has got no closer to its goal "

@@ -9,9 +9,8 @@ vehicle is associated with the track whose predicted box is nearest (nearest pai
 within a gate), and each track follows a constant-velocity model fitted by least squares to
 its box's leading edge over the last `_WINDOW_S`. A track that has moved the same way fast
 enough over a few updates is a mover. The planner treats the space a mover sweeps over the
-next `horizon_s` as occupied, grown by the track's uncertainty (more along its motion than
-across it), so a path passes behind a crossing person rather than in front of it, and the
-path's re-check brakes once the predicted sweep reaches the path, before the person does.
+next `horizon_s` (`swept_boxes`), grown by the track's uncertainty (more along its motion
+than across it); avoidd.planning.mover_sweeps says what the vehicle does about it.
 
 Map deltas rather than the depth frames' foreground: the planner, which needs the
 prediction, receives maps, not frames, and a frame sees a mover only while it is in the
@@ -28,7 +27,7 @@ camera's view leaves a blob that no longer changes, which says nothing about whe
 so a track whose box stops changing keeps its velocity for `_COAST_S` (with uncertainty
 growing) instead of being read as having stopped; a person who really stopped is treated
 as walking on for that long, which errs on the safe side.
-Sans-I/O: the map's occupied leaves and its time in, movers and predicted voxels out.
+Sans-I/O: the map's occupied leaves and its time in, movers and their swept boxes out.
 """
 
 from __future__ import annotations
@@ -74,6 +73,18 @@ class Mover:
         return float(np.hypot(*self.velocity_m_s[:2]))
 
 
+@dataclass(frozen=True)
+class SweptBox:
+    """Where one mover may be over the horizon: the union of the horizontal boxes `lo[k]`..
+    `hi[k]` (metres, (K, 2) each, from now on), between the downs `down_m` (top, bottom)."""
+
+    track_id: int
+    lo: np.ndarray
+    hi: np.ndarray
+    down_m: tuple[float, float]
+    velocity_m_s: np.ndarray
+
+
 @dataclass
 class _Track:
     track_id: int
@@ -84,6 +95,7 @@ class _Track:
     samples: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
     velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
     hits: int = 0  # consistent fits, less one per inconsistent one
+    cells: np.ndarray = field(default_factory=lambda: np.empty((0, 2), np.int64))
 
     def predicted_box_m(self, t_s: float, res: float) -> tuple[np.ndarray, np.ndarray]:
         shift = self.velocity_m_s * (t_s - self.t_changed_s)
@@ -103,13 +115,22 @@ class MoverTracker:
         self._tracks: list[_Track] = []
         self._next_id = 1
         self.movers: list[Mover] = []
+        self._free: _FreeCells | None = None  # the last update's seen-free ground cells
 
-    def update(self, first: np.ndarray, size: np.ndarray, t_s: float) -> list[Mover]:
+    def update(self, first: np.ndarray, size: np.ndarray, t_s: float,
+               free_first: np.ndarray | None = None,
+               free_size: np.ndarray | None = None) -> list[Mover]:
         """Track the occupied leaves of one map update (first voxel index (M, 3) and edge in
-        voxels (M,), octomap's keys less its origin) at map time `t_s`; the movers now."""
+        voxels (M,), octomap's keys less its origin) at map time `t_s`; the movers now.
+        With the free leaves too, a box grows only where the last update had seen free
+        space (see _moved_into_free); without them every outward growth counts."""
         blobs = self._blobs(np.asarray(first, np.int64).reshape(-1, 3),
                             np.asarray(size, np.int64).reshape(-1))
         self._match(blobs, t_s)
+        if free_first is not None and free_size is not None:
+            self._free = _FreeCells.of(np.asarray(free_first, np.int64).reshape(-1, 3),
+                                       np.asarray(free_size, np.int64).reshape(-1),
+                                       self.resolution_m)
         self.movers = [Mover(t.track_id, t.lo, t.hi, np.append(t.velocity_m_s, 0.0),
                              t.t_changed_s)
                        for t in self._tracks if t.is_mover(t_s)]
@@ -119,11 +140,12 @@ class MoverTracker:
         """A new map (a pose jump): what was tracked is in the old frame."""
         self._tracks.clear()
         self.movers = []
+        self._free = None
 
-    def predicted_voxels(self, t_s: float) -> np.ndarray:
-        """Voxel indices (K, 3) every mover's box covers from `t_s` to `horizon_s` ahead,
-        grown by its uncertainty: more along its motion (its speed may be off) than across
-        it, and more the longer since its box last changed (it may be coasting)."""
+    def swept_boxes(self, t_s: float) -> list[SweptBox]:
+        """Per mover, the boxes (metres) it covers from `t_s` to `horizon_s` ahead, grown by
+        its uncertainty: more along its motion (its speed may be off) than across it, and
+        more the longer since its box last changed (it may be coasting)."""
         res = self.resolution_m
         out = []
         for m in self.movers:
@@ -132,25 +154,17 @@ class MoverTracker:
             along = np.abs(v) / max(speed, 1e-9)
             lead_s = max(0.0, t_s - m.t_s)
             steps = max(1, math.ceil(speed * self.horizon_s / res))
-            los, his = [], []
-            for k in range(steps + 1):
-                ahead = lead_s + self.horizon_s * k / steps
-                grow = _GROW_M + _GROW_PER_S * ahead + _GROW_ALONG * speed * ahead * along
-                shift = v * ahead
-                los.append(np.floor((m.lo[:2] * res + shift - grow) / res).astype(np.int64))
-                his.append(np.floor(((m.hi[:2] + 1) * res + shift + grow) / res)
-                           .astype(np.int64) - 1)
-            cells = _rectangles_union(np.array(los), np.array(his))
-            z = np.arange(m.lo[2], m.hi[2] + 1)
-            out.append(np.column_stack([np.repeat(cells, len(z), axis=0),
-                                        np.tile(z, len(cells))]))
-        if not out:
-            return np.empty((0, 3), np.int64)
-        return np.concatenate(out)
+            ahead = lead_s + self.horizon_s * np.arange(steps + 1)[:, None] / steps
+            grow = _GROW_M + _GROW_PER_S * ahead + _GROW_ALONG * speed * ahead * along
+            shift = v * ahead
+            out.append(SweptBox(m.track_id, m.lo[:2] * res + shift - grow,
+                                (m.hi[:2] + 1) * res + shift + grow,
+                                (float(m.lo[2] * res), float((m.hi[2] + 1) * res)), v.copy()))
+        return out
 
     def _blobs(self, first: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """(centre m (2,), voxel lo (3,), voxel hi (3,)) of each small blob of occupied
-        voxels between _MIN_ALT_M and _MAX_ALT_M, on the ground grid."""
+        """(centre m (2,), voxel lo (3,), voxel hi (3,), ground cells (C, 2)) of each small
+        blob of occupied voxels between _MIN_ALT_M and _MAX_ALT_M, on the ground grid."""
         res = self.resolution_m
         # NED down: altitude is -(index + 0.5) * res.
         top_alt = -(first[:, 2] * res)
@@ -181,7 +195,7 @@ class MoverTracker:
             mine = voxels[label_of == k]
             lo, hi = mine.min(axis=0), mine.max(axis=0)
             centre = (mine[:, :2].mean(axis=0) + 0.5) * res
-            blobs.append((centre, lo, hi))
+            blobs.append((centre, lo, hi, np.unique(cells[label_of == k], axis=0)))
         return blobs
 
     def _match(self, blobs: list[tuple[np.ndarray, ...]], t_s: float) -> None:
@@ -195,7 +209,7 @@ class MoverTracker:
                 continue
             p_lo, p_hi = track.predicted_box_m(t_s, res)
             gate = _GATE_M + _MAX_SPEED_M_S * dt * 0.5
-            for i, (_, lo, hi) in enumerate(blobs):
+            for i, (_, lo, hi, _) in enumerate(blobs):
                 b_lo, b_hi = lo[:2] * res, (hi[:2] + 1) * res
                 gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(b_lo - p_hi, p_lo - b_hi))))
                 if gap <= gate:
@@ -207,22 +221,29 @@ class MoverTracker:
                 continue
             used_blobs.add(i)
             used_tracks.add(j)
-            self._follow(self._tracks[j], blobs[i][1], blobs[i][2], t_s)
-        for i, (_, lo, hi) in enumerate(blobs):
+            self._follow(self._tracks[j], blobs[i][1], blobs[i][2], blobs[i][3], t_s)
+        for i, (_, lo, hi, cells) in enumerate(blobs):
             if i not in used_blobs:
                 self._tracks.append(_Track(self._next_id, lo, hi, t_s, t_s,
-                                           [(t_s, *_edges_m(lo, hi, res))]))
+                                           [(t_s, *_edges_m(lo, hi, res))], cells=cells))
                 self._next_id += 1
         self._tracks = [t for t in self._tracks
                         if t_s - t.t_s < _LOST_S or t.is_mover(t_s)]
 
-    def _follow(self, track: _Track, lo: np.ndarray, hi: np.ndarray, t_s: float) -> None:
-        """A matched blob. Only a box whose side moved outward is a sample of where the
-        leading edge is: an unchanged box is no news (the mover may have left the view), and
-        one that only shrank is a trail cleared, or the rays clearing where a mover was as
-        it leaves the view; both coast on the velocity the window's fit last gave."""
+    def _follow(self, track: _Track, lo: np.ndarray, hi: np.ndarray, cells: np.ndarray,
+                t_s: float) -> None:
+        """A matched blob. Only a box whose side moved outward into space seen free is a
+        sample of where the leading edge is: an unchanged box is no news (the mover may have
+        left the view), one that only shrank is a trail cleared, or the rays clearing where
+        a mover was as it leaves the view, and one that grew into space nobody had seen is
+        more of it being discovered (a wall's far end as the camera comes closer); all
+        coast on the velocity the window's fit last gave."""
         track.t_s = t_s
+        new_cells = _new_cells(cells, track.cells)
+        track.cells = cells
         outward = bool(np.any(lo[:2] < track.lo[:2]) or np.any(hi[:2] > track.hi[:2]))
+        if outward and self._free is not None and not self._free.holds_most(new_cells):
+            outward = False
         if not outward:
             track.lo, track.hi = lo, hi
             if t_s - track.t_changed_s > _COAST_S:
@@ -269,16 +290,6 @@ def _leading_edge_velocity(samples: list[tuple[float, np.ndarray, np.ndarray]]) 
     return np.where(both, 0.0, up + down)
 
 
-def _rectangles_union(los: np.ndarray, his: np.ndarray) -> np.ndarray:
-    """The cells (K, 2) of a union of rectangles of cells lo..hi inclusive, once each."""
-    origin = los.min(axis=0)
-    shape = his.max(axis=0) - origin + 1
-    mask = np.zeros(tuple(shape), bool)
-    for lo, hi in zip(los - origin, his - origin):
-        mask[lo[0]:hi[0] + 1, lo[1]:hi[1] + 1] = True
-    return np.argwhere(mask) + origin
-
-
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
     na, nb = float(np.hypot(*a)), float(np.hypot(*b))
     if na == 0.0 or nb == 0.0:
@@ -296,3 +307,51 @@ def _expand(first: np.ndarray, size: np.ndarray) -> np.ndarray:
             offsets = np.stack(np.meshgrid(k, k, k, indexing="ij"), -1).reshape(-1, 3)
             out.append((at[:, None, :] + offsets[None]).reshape(-1, 3))
     return np.concatenate(out) if out else np.empty((0, 3), np.int64)
+
+
+def _new_cells(cells: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """The ground cells of `cells` (C, 2) not in `before`."""
+    if not len(before):
+        return cells
+    old = {(int(a), int(b)) for a, b in before}
+    keep = np.array([(int(a), int(b)) not in old for a, b in cells], bool)
+    return cells[keep]
+
+
+@dataclass(frozen=True)
+class _FreeCells:
+    """Ground cells (of `_CELL_VOXELS`) where some voxel between _MIN_ALT_M and _MAX_ALT_M
+    was seen free. A real mover's leading edge moves into space the camera saw free, for it
+    saw through it before the mover got there; a static object's blob grows into space
+    nobody had seen, as more of it comes into view or range."""
+
+    origin: np.ndarray
+    mask: np.ndarray
+
+    @classmethod
+    def of(cls, first: np.ndarray, size: np.ndarray, res: float) -> _FreeCells:
+        top_alt = -(first[:, 2] * res)
+        bottom_alt = -((first[:, 2] + size) * res)
+        keep = (top_alt > _MIN_ALT_M) & (bottom_alt < _MAX_ALT_M)
+        first, size = first[keep], size[keep]
+        if not len(first):
+            return cls(np.zeros(2, np.int64), np.zeros((0, 0), bool))
+        lo = first[:, :2] // _CELL_VOXELS
+        hi = (first[:, :2] + size[:, None] - 1) // _CELL_VOXELS
+        origin = lo.min(axis=0)
+        mask = np.zeros(tuple(hi.max(axis=0) - origin + 1), bool)
+        small = np.all(hi == lo, axis=1)
+        mask[lo[small, 0] - origin[0], lo[small, 1] - origin[1]] = True
+        for (a0, b0), (a1, b1) in zip(lo[~small] - origin, hi[~small] - origin):
+            mask[a0:a1 + 1, b0:b1 + 1] = True
+        return cls(origin, mask)
+
+    def holds_most(self, cells: np.ndarray) -> bool:
+        """At least half of `cells` (C, 2) were seen free (none: no growth to judge)."""
+        if not len(cells):
+            return False
+        k = cells - self.origin
+        inside = np.all((k >= 0) & (k < self.mask.shape), axis=1)
+        free = np.zeros(len(cells), bool)
+        free[inside] = self.mask[k[inside, 0], k[inside, 1]]
+        return bool(free.sum() * 2 >= len(cells))

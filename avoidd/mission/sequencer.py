@@ -151,6 +151,7 @@ class _Leg:
     requested: bool = False
     asked_s: float = 0.0
     waiting_told: bool = False
+    yielding: bool = False  # the last free limit stopped short of a mover's sweep
     reached_s: float | None = None
     progress: _Progress | None = None
     leashed: bool = False  # no way found: holding until the pilot or the mission says
@@ -188,6 +189,7 @@ class MissionSequencer:
         self.speed_m_s = settings.cruise_speed_m_s
         self.link_rtt_s: float | None = None  # the companion's TIMESYNC round trip
         self._slow_link_told = False
+        self._mover_cap_m_s = math.inf  # from planning: slower while movers are about
         self.last_setpoint: Setpoint | None = None
         self._frame: Frame | None = None
         self._leg: _Leg | None = None
@@ -602,7 +604,7 @@ class MissionSequencer:
         """The speed asked for, capped on a slow link: every pose arrives late and every
         setpoint acts late, so the vehicle is a round trip further on than anything the
         daemon sees or sends assumes; `latency_budget_m` bounds that distance."""
-        return min(self.speed_m_s, self._link_cap_m_s())
+        return min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
 
     def _link_cap_m_s(self) -> float:
         budget, rtt = self.settings.latency_budget_m, self.link_rtt_s
@@ -631,8 +633,10 @@ class MissionSequencer:
         """Planning results, in the only place that turns them into vehicle behaviour."""
         if update.leg_id != leg.leg_id:
             return
+        if isinstance(update, PathUpdate | FreeUpdate):
+            self._mover_cap_m_s = update.speed_cap_m_s
         if isinstance(update, PathUpdate):
-            if update.reason in ("blocked", "strayed"):
+            if update.reason in ("blocked", "strayed", "escape"):
                 self.log.replans += 1
                 self._latency_from = update.map_t_s
             self.log.paths.append((now, update.path.points, update.reason))
@@ -652,9 +656,10 @@ class MissionSequencer:
         elif isinstance(update, FreeUpdate):
             if update.path_id != leg.path_id or leg.follower is None:
                 return
-            if update.blocked:
+            if update.blocked or (update.yielding and not leg.yielding):
                 self.log.brake_latencies_s.append(now - update.map_t_s)
                 self.log.brakes_s.append(now)
+            leg.yielding = update.yielding
             if update.blocked and self.settings.mode == "thesis":
                 leg.follower = None  # the thesis's method: hover while the planner works
                 return

@@ -496,15 +496,13 @@ class CollisionWorld:
                map_t_s: float = 0.0, check_step_m: float = 0.05,
                meter: WallMeter | None = None, round_xy: bool = False,
                oriented: bool = False, band_down_m: tuple[float, float] | None = None,
-               extra_occupied: np.ndarray | None = None,
                rounding_m: float = 0.0) -> CollisionWorld:
         """`oriented`: `half_extents` are the box's own (length along the heading, width,
         height), checked as the two discs of the module docstring; else with `round_xy`
         the disc of radius `half_extents[0]`, else the axis-aligned box. `band_down_m`
         (top, bottom, NED downs): above and below it, as near the vehicle, the box must
         touch only seen-free voxels, wherever it is (the near rule's grid then spans the
-        whole state box). `extra_occupied`: voxel indices (K, 3) to count as occupied too
-        (where moving obstacles will be, see avoidd.mapping.movers). `rounding_m` (with
+        whole state box). `rounding_m` (with
         `oriented`): how much of the box's margin the grid's rounding may spend (see
         ROUNDING_M)."""
         res = resolution_m
@@ -521,11 +519,6 @@ class CollisionWorld:
         c_lo = np.floor(bounds.lo / res).astype(np.int64)
         c_hi = np.floor(bounds.hi / res).astype(np.int64)
         occupied = leaves.rasterise(c_lo - reach, c_hi + reach, only_occupied=True)
-        if extra_occupied is not None and len(extra_occupied):
-            k = np.asarray(extra_occupied, np.int64).reshape(-1, 3) - (c_lo - reach)
-            k = k[np.all((k >= 0) & (k < occupied.shape), axis=1)]
-            occupied[k[:, 0], k[:, 1], k[:, 2]] = True
-            meter.states += len(k)
         if round_xy:
             radius = (h[0] + check_step_m / 2) / res
             blocked = _Grid(_dilate_round(occupied, radius, reach), c_lo)
@@ -577,7 +570,7 @@ class CollisionWorld:
                 half_extents=np.array([r, r, box[2]]), near_center=near_center,
                 near_radius_m=near_radius_m, near_half_extents=near_half_extents,
                 map_t_s=map_t_s, check_step_m=check_step_m, meter=meter, round_xy=True,
-                band_down_m=band_down_m, extra_occupied=extra_occupied)
+                band_down_m=band_down_m)
         if near is not None and band_down_m is not None:
             world.band_down_m = (float(band_down_m[0]), float(band_down_m[1]))
             world._columns = columns

@@ -80,6 +80,7 @@ def replan_settings(config: Config) -> ReplanSettings:
         plan_budget_s=settings.feasible_budget_s + (0.0 if thesis_mode(config)
                                                     else p.refine_budget_s),
         predict_movers=p.predict_movers,
+        mover_speed_m_s=p.mover_speed_m_s,
     )
 
 

@@ -23,6 +23,7 @@ from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED, Path, Planner, PlanningFailure
 from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld, parse_leaves
 from avoidd.planning.compute import WallMeter
+from avoidd.planning.mover_sweeps import Sweeps
 from avoidd.planning.polyline import cut, length, point_at, project
 from avoidd.planning.pose_noise import PoseNoise
 from avoidd.planning.settings import PlannerSettings
@@ -41,6 +42,16 @@ _LEAVE_M = 0.3
 # unseen space; farther up or down only through space seen free. The camera sees ahead, not
 # above or below the vehicle: a climb into the unseen is a climb into a ceiling nobody saw.
 _BAND_M = 0.5
+# Short of where a path enters a mover's sweep the vehicle stops this far (the sweep is
+# grown by the vehicle already); a vehicle inside one whose path does not leave it within
+# this steps out (see avoidd.planning.mover_sweeps).
+_YIELD_SHORT_M = 0.2
+_LEAVE_SWEEP_M = 1.0
+# Where something was seen to move, more may come from beside the camera's view: a mover that
+# crosses the path is mapped only once within the camera's range and tracked a few maps
+# later, and at full cruise the vehicle could no longer stop short of it. So after a mover
+# was tracked the cruise is capped (ReplanSettings.mover_speed_m_s) for this long.
+_MOVER_MEMORY_S = 20.0
 # Under 0.3 m of GPS noise the box facing its way (0.1 m of margin) touched a pole in the
 # fault suite while the disc (0.27 m beside the airframe) flew clean.
 _NOISE_SIGMAS = 2.0
@@ -55,7 +66,8 @@ class ReplanSettings:
     cruise_speed_m_s: float = 3.0
     airframe_half_m: tuple[float, float, float] = (0.3, 0.3, 0.15)
     plan_budget_s: float = 0.08  # feasible stage (or the whole solve in thesis mode)
-    predict_movers: bool = False  # plan against where tracked movers will be
+    predict_movers: bool = True  # yield to tracked movers (avoidd.planning.mover_sweeps)
+    mover_speed_m_s: float = 2.0  # cruise cap for _MOVER_MEMORY_S after a mover was tracked
 
     @property
     def refine_budget_s(self) -> float:
@@ -71,11 +83,12 @@ class PathUpdate:
     leg_id: int
     path_id: int
     path: Path
-    reason: str  # new | blocked | strayed | extended | refined
+    reason: str  # new | blocked | strayed | extended | refined | escape
     seen_free_m: float
     final: bool
     map_t_s: float | None
     compute_ms: float
+    speed_cap_m_s: float = math.inf  # while movers are about (ReplanSettings.mover_speed_m_s)
 
 
 @dataclass(frozen=True)
@@ -87,6 +100,8 @@ class FreeUpdate:
     seen_free_m: float
     map_t_s: float
     blocked: bool = False  # an obstacle is on the path: a new one is being planned
+    yielding: bool = False  # the limit stops short of a mover's sweep
+    speed_cap_m_s: float = math.inf  # while movers are about (ReplanSettings.mover_speed_m_s)
 
 
 @dataclass(frozen=True)
@@ -140,6 +155,8 @@ class Replanner:
         self._next_path_id = 1
         self._band: tuple[float, float] | None = None
         self.movers: MoverTracker | None = None  # made with the first map (its resolution)
+        self.sweeps = Sweeps([], 0.0, 0.0)
+        self._mover_seen_s = -math.inf
         self.world_ms: list[float] = []
         self.pose_noise = PoseNoise()
 
@@ -196,6 +213,11 @@ class Replanner:
         if leg.path is None:
             if leg.failed and not fresh_map:
                 return []
+            here = self._vehicle or leg.start
+            if leg.failed and self.sweeps and self.sweeps.inside(np.asarray(here))[0]:
+                update = self._escape(leg, here, now)  # holding in a mover's way
+                if update:
+                    return update
             return self._plan(leg, "new", now)
         if leg.blocked_prefix is not None:
             prefix, leg.blocked_prefix = leg.blocked_prefix, None
@@ -235,15 +257,19 @@ class Replanner:
         half = (np.asarray(s.planner.box_size_m) / 2 if oriented
                 else np.asarray(s.planner.half_extents_yawfree))
         leaves = parse_leaves(export)
-        predicted = None
         if s.predict_movers:
             if self.movers is None or self.movers.resolution_m != export.resolution_m:
                 self.movers = MoverTracker(export.resolution_m)
             self.movers.update(leaves.first[leaves.occupied], leaves.size[leaves.occupied],
-                               export.t_s)
-            predicted = self.movers.predicted_voxels(export.t_s)
+                               export.t_s, leaves.first[~leaves.occupied],
+                               leaves.size[~leaves.occupied])
+            yawfree = _yawfree(s.airframe_half_m)
+            self.sweeps = Sweeps(self.movers.swept_boxes(export.t_s), float(yawfree[0]),
+                                 float(yawfree[2]))
+            if self.movers.movers:
+                self._mover_seen_s = export.t_s
         return CollisionWorld.from_export(
-            export, leaves=leaves, extra_occupied=predicted,
+            export, leaves=leaves,
             bounds=bounds, half_extents=half,
             near_half_extents=_yawfree(s.airframe_half_m), near_center=near_center,
             near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter,
@@ -275,6 +301,13 @@ class Replanner:
         remaining = cut(points, s_ref)
         world = self.world.for_path(leg.path)
         blocked = world.first_blocked_m(remaining, max_m=s.lookahead_m, leave_m=_LEAVE_M)
+        # What blocks it is a mover, which will have walked on by the time the vehicle got
+        # round it: wait short of it (below) instead of a detour.
+        if blocked is not None and self.sweeps and \
+                self.sweeps.inside(np.asarray(point_at(remaining, blocked)))[0]:
+            mover_block, blocked = blocked, None
+        else:
+            mover_block = None
         if blocked is not None:
             brake = FreeUpdate(leg.leg_id, leg.path_id, s_ref + max(0.0, blocked - 0.3),
                                self._map_t(), blocked=True)
@@ -282,8 +315,44 @@ class Replanner:
             # vehicle slows while the planner works instead of after.
             leg.blocked_prefix = self._committed(points, s_ref, blocked)
             return [brake]
-        free = s_ref + world.seen_free_m(remaining)
-        return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t())]
+        # A step out of a mover's way may go where the camera never looked (see
+        # mover_sweeps.Sweeps.escape): only what is occupied stops it.
+        free = s_ref + (length(remaining) if leg.path.source == "escape"
+                        else world.seen_free_m(remaining))
+        yielding = False
+        if self.sweeps:
+            here = self._vehicle or leg.start
+            if leg.path.source != "escape" and self.sweeps.inside(np.asarray(here))[0] and \
+                    not self.sweeps.leaves_within(remaining, _LEAVE_SWEEP_M):
+                update = self._escape(leg, here, now)
+                if update:
+                    return update
+            entry = self.sweeps.first_entry_m(remaining, s.lookahead_m)
+            if mover_block is not None:
+                entry = mover_block if entry is None else min(entry, mover_block)
+            if entry is not None and s_ref + entry - _YIELD_SHORT_M < free:
+                free, yielding = s_ref + max(0.0, entry - _YIELD_SHORT_M), True
+        return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t(), yielding=yielding,
+                           speed_cap_m_s=self._speed_cap())]
+
+    def _speed_cap(self) -> float:
+        """The cruise cap while movers are about (see _MOVER_MEMORY_S)."""
+        t = self._map_t()
+        if t is None or t - self._mover_seen_s > _MOVER_MEMORY_S:
+            return math.inf
+        return self.settings.mover_speed_m_s
+
+    def _escape(self, leg: _Leg, here: NED, now: float) -> list[Update]:
+        """Out of a mover's way: straight to the nearest point outside every sweep, a path
+        that is not final (the leg is extended from there once the mover has passed)."""
+        assert self.world is not None
+        started = self.meter.now()
+        out = self.sweeps.escape(here, self.world)
+        if out is None:
+            return []
+        path = Path((tuple(here), out), source="escape", yaw_free=True)
+        leg.planned_s, leg.refine, leg.failed = now, False, False
+        return [self._install(leg, path, "escape", (self.meter.now() - started) * 1000.0)]
 
     def _committed(self, points: tuple[NED, ...], s_ref: float,
                    blocked_m: float | None = None) -> list[NED]:
@@ -355,10 +424,18 @@ class Replanner:
         # A goal repaired out of an obstacle counts as reached where the repair put it.
         leg.final = math.dist(path.goal, leg.goal) <= max(
             _GOAL_MATCH_M, self.settings.planner.repair_radius_m + _GOAL_MATCH_M)
-        free = (self.world.for_path(path).seen_free_m(path.points) if self.world is not None
-                else math.inf)
+        if self.world is None:
+            free = math.inf
+        elif path.source == "escape":  # see _recheck
+            free = path.length_m
+        else:
+            free = self.world.for_path(path).seen_free_m(path.points)
+        if self.sweeps and path.source != "escape":
+            entry = self.sweeps.first_entry_m(path.points, self.settings.lookahead_m)
+            if entry is not None:
+                free = min(free, max(0.0, entry - _YIELD_SHORT_M))
         return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
-                          self._map_t(), compute_ms)
+                          self._map_t(), compute_ms, self._speed_cap())
 
     def _map_t(self) -> float | None:
         return self.world.map_t_s if self.world is not None else None

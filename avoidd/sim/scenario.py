@@ -235,7 +235,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         optimum_m, optimum_points = math.nan, []
     flown_m, mission_s = flown(track, legs)
     log = flight.companion.sequencer.log
-    replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed")]
+    replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed", "escape")]
     cam = config.camera
     reactions = reaction_times_s(
         track, world, sorted(log.brakes_s + replans_s), config.perception.max_depth_m,

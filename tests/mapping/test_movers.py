@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from avoidd.mapping.movers import MoverTracker
+from avoidd.planning.mover_sweeps import Sweeps
 
 RES = 0.1
 DT = 0.1  # maps a second: 10
@@ -86,9 +87,8 @@ def test_a_mover_that_walks_out_of_view_is_predicted_on_then_dropped():
     for t in np.arange(1.0, 1.75, DT):
         tracker.update(last, np.ones(len(last), int), t)
     assert len(tracker.movers) == 1
-    swept = {tuple(v) for v in tracker.predicted_voxels(1.7)}
-    now = np.floor(np.array([6.0, -3.0 + 1.5 * 1.7, -0.9]) / RES).astype(int)
-    assert tuple(now) in swept  # where it walked on to, unseen
+    swept = Sweeps(tracker.swept_boxes(1.7), 0.0, 0.0)
+    assert swept.inside(np.array([6.0, -3.0 + 1.5 * 1.7, -0.9]))[0]  # walked on to, unseen
     for t in np.arange(1.8, 3.0, DT):
         tracker.update(last, np.ones(len(last), int), t)
     assert not tracker.movers
@@ -96,17 +96,16 @@ def test_a_mover_that_walks_out_of_view_is_predicted_on_then_dropped():
 
 def test_the_predicted_sweep_covers_where_the_person_will_be_and_not_behind():
     tracker = _track(np.arange(0.0, 1.0, DT))
-    swept = {tuple(v) for v in tracker.predicted_voxels(0.9)}
+    swept = Sweeps(tracker.swept_boxes(0.9), 0.0, 0.0)
     for ahead in (0.0, 0.5, 1.0, 1.9):
         e = -3.0 + 1.5 * (0.9 + ahead)
-        centre = np.floor(np.array([6.0, e, -0.9]) / RES).astype(int)
-        assert tuple(centre) in swept, ahead
-    behind = np.floor(np.array([6.0, -3.0 + 1.5 * 0.9 - 1.5, -0.9]) / RES).astype(int)
-    assert tuple(behind) not in swept  # behind it is free: that is the way to pass
-    cells = np.array(sorted(swept))
-    far = cells[cells[:, 1] == np.floor((-3.0 + 1.5 * 2.8) / RES)]
-    assert len(far)  # two seconds ahead it is wider than the person (uncertainty) ...
-    width_n = (far[:, 0].max() - far[:, 0].min() + 1) * RES
+        assert swept.inside(np.array([6.0, e, -0.9]))[0], ahead
+    behind = np.array([6.0, -3.0 + 1.5 * 0.9 - 1.5, -0.9])
+    assert not swept.inside(behind)[0]  # behind it is free: that is the way to pass
+    # Two seconds ahead it is wider than the person (uncertainty), but not without bound.
+    across = np.stack([np.arange(3.0, 9.0, 0.05), np.full(120, -3.0 + 1.5 * 2.8),
+                       np.full(120, -0.9)], axis=1)
+    width_n = swept.inside(across).sum() * 0.05
     assert 0.5 + 0.4 < width_n < 0.5 + 2.0
 
 
@@ -117,4 +116,35 @@ def test_a_track_lost_and_a_reset_forget():
     assert not tracker.movers
     tracker = _track(np.arange(0.0, 1.0, DT))
     tracker.reset()
-    assert not tracker.movers and not len(tracker.predicted_voxels(1.0))
+    assert not tracker.movers and not tracker.swept_boxes(1.0)
+
+
+def _free_around(lo_ne, hi_ne) -> np.ndarray:
+    """Seen-free voxels at 1 m altitude over the ground box lo..hi (metres, NED)."""
+    return _box((lo_ne[0], lo_ne[1], -1.1), (hi_ne[0], hi_ne[1], -1.0))
+
+
+@pytest.mark.parametrize("seen_ahead", [False, True])
+def test_a_wall_growing_into_unseen_space_is_discovered_not_moving(seen_ahead):
+    """A corridor wall's far end comes into range as the vehicle flies along it: the blob
+    grows one way at the vehicle's speed, like a mover's leading edge, but into space the
+    camera had not seen. Had that space been seen free, the same growth is motion."""
+    tracker = MoverTracker(RES)
+    for k, t in enumerate(np.arange(0.0, 1.5, DT)):
+        end = 2.0 + 1.5 * t
+        wall = _box((1.0, 1.0, -2.5), (end, 1.3, 0.0))
+        hi = 12.0 if seen_ahead else end
+        free = _free_around((0.0, -1.0), (hi, 0.9))
+        if seen_ahead:
+            free = np.concatenate([free, _free_around((end, 1.0), (hi, 1.3))])
+        tracker.update(wall, np.ones(len(wall), int), t, free, np.ones(len(free), int))
+    assert bool(tracker.movers) == seen_ahead
+
+
+def test_a_walker_through_seen_free_space_is_a_mover_when_free_space_is_given():
+    tracker = MoverTracker(RES)
+    free = _free_around((0.0, -8.0), (12.0, 8.0))
+    for t in np.arange(0.0, 1.2, DT):
+        v = np.concatenate([_person(t, (0.0, 1.5)), _static()])
+        tracker.update(v, np.ones(len(v), int), t, free, np.ones(len(free), int))
+    assert len(tracker.movers) == 1
