@@ -30,6 +30,7 @@ from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
 from avoidd.safety.drop_notices import DropNotices
 from avoidd.sensing.recording import BackgroundTlogWriter
+from avoidd.settings_from_config import session_settings
 from avoidd.systemd_notify import Notifier
 
 log = logging.getLogger(__name__)
@@ -51,7 +52,9 @@ class Daemon:
                  record_dir: Path | None = None) -> None:
         self.config = config
         self.clock = clock or Clock()
-        # First: a folder that cannot hold the recording is refused before anything starts.
+        # First: a signing key file that cannot be used (a ConfigError) and a folder that
+        # cannot hold the recording are refused before anything starts.
+        session = session_settings(config)
         self.recorder = None if record_dir is None else BackgroundTlogWriter(
             record_dir, clock_to_wall_s=time.time() - self.clock.now(),
             own_component_id=config.link.component_id)
@@ -74,7 +77,7 @@ class Daemon:
             self.planner = PlannerProcess(config, self.clock, config.logging.level.upper())
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
-                                   self.planner)
+                                   self.planner, session)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
         self._ready_sent = False

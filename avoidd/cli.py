@@ -20,7 +20,7 @@ EXTRA_OF_MODULE = {"open3d": "sim", "fcl": "sim", "matplotlib": "plots"}
 # Subcommands whose options live in a module that needs an extra: name -> (module, help).
 LAZY_COMMANDS = {
     "sim": ("avoidd.sim.cli", "run the built-in ArduPilot-like vehicle simulator"),
-    "demo": ("avoidd.demo", "fly a sample mission in the simulator and report it"),
+    "demo": ("avoidd.sim.demo", "fly a sample mission in the simulator and report it"),
 }
 
 
@@ -58,6 +58,9 @@ def _run(args: argparse.Namespace) -> int:
     _setup_logging(args.log_level or config.logging.level)
     try:
         asyncio.run(run_daemon(config, args.record, duration_s))
+    except ConfigError as err:  # the signing key file, read as the daemon starts
+        print(f"avoidd: {err.with_source(args.config)}", file=sys.stderr)
+        return 2
     except (RecordingError, LinkError) as err:  # a link retried while it could open
         print(f"avoidd: {err}", file=sys.stderr)
         return 2
@@ -68,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from avoidd.perception.replay import main
+    from avoidd.replay import main
 
     _setup_logging(args.log_level or "warning")
     try:
@@ -80,7 +83,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _check_config(args: argparse.Namespace) -> int:
-    from avoidd.config import check_config_main
+    from avoidd.check_config import check_config_main
 
     return check_config_main(args.file)
 
@@ -93,7 +96,7 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from avoidd.demo import main
+    from avoidd.sim.demo import main
 
     _setup_logging(args.log_level or "warning")
     return main(args)

@@ -13,6 +13,7 @@ from typing import Protocol
 from avoidd.config import Config
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
+from avoidd.mavlink.fence import FENCE_PARAMS, autopilot_fence
 from avoidd.mavlink.session import (
     CommandDone,
     CompanionSession,
@@ -23,13 +24,11 @@ from avoidd.mavlink.session import (
     ParamValue,
     SessionSettings,
 )
-from avoidd.mavlink.signing import signing_from_config
 from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
 from avoidd.perception.backstop import ObstacleSectors
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning, PlanningPort
-from avoidd.safety.fence import FENCE_PARAMS, autopilot_fence
 from avoidd.safety.health import (
     Action,
     Health,
@@ -41,6 +40,7 @@ from avoidd.safety.health import (
     planner_expected,
 )
 from avoidd.safety.pose_jump import PoseJumpDetector
+from avoidd.settings_from_config import session_settings
 
 log = logging.getLogger(__name__)
 
@@ -49,26 +49,6 @@ _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a 
 # GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
 # moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
 GUID_TIMEOUT_MAX_S = 0.5
-
-
-def session_settings(config: Config) -> SessionSettings:
-    link, mission = config.link, config.mission
-    return SessionSettings(
-        system_id=link.system_id,
-        component_id=link.component_id,
-        autopilot_system_id=link.autopilot_system_id,
-        autopilot_component_id=link.autopilot_component_id,
-        heartbeat_timeout_s=link.heartbeat_timeout_s,
-        pose_rate_hz=link.pose_rate_hz,
-        attitude_rate_hz=link.attitude_rate_hz,
-        command_timeout_s=link.command_timeout_s,
-        command_retries=link.command_retries,
-        mission_refresh_s=mission.refresh_interval_s,
-        mission_item_timeout_s=mission.item_timeout_s,
-        mission_item_retries=mission.item_retries,
-        gcs_system_ids=link.gcs_system_ids,
-        signing=signing_from_config(link),  # reads the key file, once, at start-up
-    )
 
 
 def sequencer_settings(config: Config) -> SequencerSettings:
@@ -106,11 +86,14 @@ class PoseSink(Protocol):
 
 class Companion:
     def __init__(self, config: Config, now: float, poses: PoseSink | None = None,
-                 planning: PlanningPort | None = None) -> None:
+                 planning: PlanningPort | None = None,
+                 session: SessionSettings | None = None) -> None:
         """`planning`: where paths come from; inline (in this process) unless given, which
-        suits tests and the in-memory simulator; the daemon passes its planner process."""
+        suits tests and the in-memory simulator; the daemon passes its planner process.
+        `session`: derived from `config` unless given (the daemon derives it before anything
+        starts, so a bad signing key file stops start-up, and reads that file once)."""
         self.config = config
-        self.session = CompanionSession(session_settings(config), now)
+        self.session = CompanionSession(session or session_settings(config), now)
         self.planning = planning or InlinePlanning(make_replanner(config))
         self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
                                           self.session)

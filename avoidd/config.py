@@ -40,7 +40,6 @@ __all__ = [
     "PlanningConfig",
     "RecordingConfig",
     "SafetyConfig",
-    "check_config_main",
     "config_from_mapping",
     "default_config",
     "load_config",
@@ -109,15 +108,15 @@ class _Section:
             limit_name = f.metadata["rule"].at_most
             if limit_name is not None and getattr(self, f.name) > getattr(self, limit_name):
                 raise ConfigError(
-                    f"{_show(getattr(self, f.name))} exceeds {self.SECTION}.{limit_name} "
-                    f"({_show(getattr(self, limit_name))})",
+                    f"{show_value(getattr(self, f.name))} exceeds {self.SECTION}.{limit_name} "
+                    f"({show_value(getattr(self, limit_name))})",
                     key=f"{self.SECTION}.{f.name}",
                 )
             below = f.metadata["rule"].below
             if below is not None and getattr(self, f.name) >= getattr(self, below):
                 raise ConfigError(
-                    f"{_show(getattr(self, f.name))} is not below {self.SECTION}.{below} "
-                    f"({_show(getattr(self, below))})",
+                    f"{show_value(getattr(self, f.name))} is not below {self.SECTION}.{below} "
+                    f"({show_value(getattr(self, below))})",
                     key=f"{self.SECTION}.{f.name}",
                 )
 
@@ -443,7 +442,7 @@ class BackstopConfig(_Section):
 
 def _folder(value: str) -> None:
     if not value.startswith("/"):
-        raise ValueError(f"{_show(value)} is not an absolute path")
+        raise ValueError(f"{show_value(value)} is not an absolute path")
 
 
 @dataclass(frozen=True)
@@ -553,19 +552,7 @@ def load_config(path: str | Path) -> Config:
             f"invalid YAML: a value cannot be read ({type(err).__name__}: {err})",
             source=source,
         ) from err
-    config = config_from_mapping(data, source)
-    _check_signing_key(config, source)
-    return config
-
-
-def _check_signing_key(config: Config, source: str) -> None:
-    """A bad key file stops start-up (and check-config) here, naming the file and why."""
-    from avoidd.mavlink.signing import signing_from_config
-
-    try:
-        signing_from_config(config.link, unix_s=0.0)
-    except ConfigError as err:
-        raise err.with_source(source) from err
+    return config_from_mapping(data, source)
 
 
 def config_from_mapping(data: Mapping[str, Any], source: str = "<config>") -> Config:
@@ -574,76 +561,6 @@ def config_from_mapping(data: Mapping[str, Any], source: str = "<config>") -> Co
         return _build(data)
     except ConfigError as err:
         raise err.with_source(source) from err
-
-
-def check_config_main(path: str | Path) -> int:
-    """`avoidd check-config FILE`: 0 and a summary when valid, else the error and 2."""
-    try:
-        config = load_config(path)
-    except ConfigError as err:
-        print(err, file=sys.stderr)
-        return 2
-    from avoidd.preflight import check_sources
-
-    problems, notes = check_sources(config)
-    for problem in problems:
-        print(f"{path}: {problem}", file=sys.stderr)
-    if problems:
-        return 2
-    print(f"OK: {path}")
-    print(f"  {summary(config)}")
-    for note in notes:
-        print(f"  note: {note}")
-    for warning in service_warnings(config) + recording_warnings(config):
-        print(f"warning: {warning}", file=sys.stderr)
-    return 0
-
-
-def recording_warnings(config: Config) -> list[str]:
-    """Flight logs that this user could not write (the service's user may differ: it owns
-    /var/lib/avoidd, which systemd creates)."""
-    from avoidd.flight_logs import folder_problem
-
-    rec = config.recording
-    problem = folder_problem(rec.folder) if rec.flight_logs else None
-    if problem is None:
-        return []
-    return [f"recording.folder: {problem}: the daemon would fly without flight logs"]
-
-
-def service_warnings(config: Config) -> list[str]:
-    """What is valid but will not work under systemd/avoidd.service (the drone's install)."""
-    out = []
-    socket_path = Path(config.camera.sim_socket)
-    if config.camera.source == "sim" and socket_path.parts[1:2] == ("tmp",):
-        out.append(
-            f"camera.source is sim, socket {socket_path}: under avoidd.service "
-            "(PrivateTmp=yes) the daemon has a /tmp of its own and never sees a simulator's "
-            "socket there; on the drone use camera.source: v4l2 (README, A real depth camera)")
-    return out
-
-
-def summary(config: Config) -> str:
-    """One line of what matters most when checking a deployment."""
-    endpoint = config.link.endpoint
-    role = "listen" if endpoint.listens else "serial" if endpoint.is_serial else "connect"
-    signing = "off" if not config.link.signing_key_file else (
-        "on, unsigned accepted" if config.link.accept_unsigned else "on")
-    return (
-        f"link {endpoint} ({role}), signing {signing}, planner {config.planning.planner}, "
-        f"setpoints {_show(config.guidance.setpoint_rate_hz)} Hz, "
-        f"cruise {_show(config.guidance.cruise_speed_m_s)} m/s "
-        f"(max {_show(config.guidance.max_speed_m_s)}), "
-        f"start_on_auto {_show(config.mission.start_on_auto)}, "
-        f"flight logs {_flight_logs(config.recording)}, "
-        f"log level {config.logging.level}"
-    )
-
-
-def _flight_logs(rec: RecordingConfig) -> str:
-    if not rec.flight_logs:
-        return "off"
-    return f"in {rec.folder} (at most {_show(rec.max_total_mb)} MB)"
 
 
 # --- validation machinery ---------------------------------------------------------------
@@ -678,28 +595,28 @@ def _check_value(key: str, value: Any, tp: type, rule: _Rule) -> Any:
         value = _int_list(key, value)
     elif tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"expected true or false, got {_show(value)}", key=key)
+            raise ConfigError(f"expected true or false, got {show_value(value)}", key=key)
     elif tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            # repr: `_show` writes 5.0 as 5, which reads as an integer here.
-            shown = repr(value) if isinstance(value, float) else _show(value)
+            # repr: `show_value` writes 5.0 as 5, which reads as an integer here.
+            shown = repr(value) if isinstance(value, float) else show_value(value)
             raise ConfigError(f"expected an integer, got {shown}", key=key)
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"expected a number, got {_show(value)}", key=key)
+            raise ConfigError(f"expected a number, got {show_value(value)}", key=key)
         if isinstance(value, int) and not _FLOAT_MIN <= value <= _FLOAT_MAX:
             # float() and math.isfinite() raise OverflowError on such an int.
-            raise ConfigError(f"{_show(value)} is too large for a number", key=key)
+            raise ConfigError(f"{show_value(value)} is too large for a number", key=key)
         if not math.isfinite(value):
-            raise ConfigError(f"expected a finite number, got {_show(value)}", key=key)
+            raise ConfigError(f"expected a finite number, got {show_value(value)}", key=key)
         value = float(value)
     elif tp is str and not isinstance(value, str):
-        raise ConfigError(f"expected a string, got {_show(value)}", key=key)
+        raise ConfigError(f"expected a string, got {show_value(value)}", key=key)
 
     if (rule.min is not None and value < rule.min) or (rule.max is not None and value > rule.max):
         raise ConfigError(
-            f"{_show(value)} is out of range ({_show(rule.min)} to {_show(rule.max)})", key=key
-        )
+            f"{show_value(value)} is out of range ({show_value(rule.min)} to "
+            f"{show_value(rule.max)})", key=key)
     if rule.choices is not None and value not in rule.choices:
         close = difflib.get_close_matches(value.lower(), rule.choices, n=1)
         hint = f"did you mean {close[0]!r}? " if close else ""
@@ -716,10 +633,10 @@ def _check_value(key: str, value: Any, tp: type, rule: _Rule) -> Any:
 
 def _int_list(key: str, value: Any) -> tuple[int, ...]:
     if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"expected a list of integers, got {_show(value)}", key=key)
+        raise ConfigError(f"expected a list of integers, got {show_value(value)}", key=key)
     for item in value:
         if isinstance(item, bool) or not isinstance(item, int):
-            raise ConfigError(f"expected a list of integers, got {_show(item)} in it", key=key)
+            raise ConfigError(f"expected a list of integers, got {show_value(item)} in it", key=key)
     return tuple(value)
 
 
@@ -729,7 +646,7 @@ def _build(data: Any) -> Config:
         raise ConfigError(f"the document is empty (expected sections: {', '.join(sections)})")
     if not isinstance(data, Mapping):
         raise ConfigError(
-            f"expected a mapping of sections ({', '.join(sections)}), got {_show(data)}"
+            f"expected a mapping of sections ({', '.join(sections)}), got {show_value(data)}"
         )
     for name in data:
         if name not in sections:
@@ -741,7 +658,7 @@ def _build(data: Any) -> Config:
         if body is None:  # `link:` with every key commented out
             body = {}
         if not isinstance(body, Mapping):
-            raise ConfigError(f"expected a mapping of settings, got {_show(body)}", key=name)
+            raise ConfigError(f"expected a mapping of settings, got {show_value(body)}", key=name)
         allowed = [f.name for f in fields(cls)]
         for key in body:
             if key not in allowed:
@@ -771,10 +688,10 @@ def _suggest(word: object, allowed: Iterable[str], section: str | None) -> str:
 
 def _key_name(key: object) -> str:
     """A mapping key as text; a huge integer key is described, as str() would raise."""
-    return _show(key) if isinstance(key, int) and not isinstance(key, bool) else str(key)
+    return show_value(key) if isinstance(key, int) and not isinstance(key, bool) else str(key)
 
 
-def _show(value: Any) -> str:
+def show_value(value: Any) -> str:
     """A value as the operator wrote it in YAML."""
     if value is None:
         return "null"
@@ -809,7 +726,7 @@ class _StrictLoader(yaml.SafeLoader):
                 raise yaml.constructor.ConstructorError(
                     None,
                     None,
-                    f"duplicate key {_show(key)} (first at line {seen[key].line + 1})",
+                    f"duplicate key {show_value(key)} (first at line {seen[key].line + 1})",
                     key_node.start_mark,
                 )
             seen[key] = key_node.start_mark

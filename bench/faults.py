@@ -56,7 +56,7 @@ from avoidd.companion import GUID_TIMEOUT_MAX_S, Companion  # noqa: E402
 from avoidd.config import Config, load_config  # noqa: E402
 from avoidd.geo import GeoPoint  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
-from avoidd.mission.items import MissionItem  # noqa: E402
+from avoidd.mavlink.mission_items import MissionItem  # noqa: E402
 from avoidd.planning.compute import make_meter  # noqa: E402
 from avoidd.planning.from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.planning.service import InlinePlanning  # noqa: E402

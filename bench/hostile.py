@@ -42,14 +42,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.app import Daemon  # noqa: E402
-from avoidd.config import check_config_main, default_config  # noqa: E402
+from avoidd.check_config import check_config_main  # noqa: E402
+from avoidd.config import default_config  # noqa: E402
 from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mavlink.link_url import parse_link_url  # noqa: E402
+from avoidd.mavlink.mission_items import MissionItem  # noqa: E402
 from avoidd.mavlink.setpoints import Setpoint  # noqa: E402
 from avoidd.mavlink.signing import SIGNING_EPOCH_S, TICKS_PER_S  # noqa: E402
 from avoidd.mavlink.transport import UdpLink  # noqa: E402
-from avoidd.mission.items import MissionItem  # noqa: E402
 from avoidd.mission.wpl import read_wpl  # noqa: E402
 from avoidd.sim.crafted import LinkAttack, heartbeat, home_item, item_at, takeoff_item  # noqa: E402
 from avoidd.sim.in_memory import Flight, make_flight  # noqa: E402

@@ -38,7 +38,7 @@ from avoidd.config import default_config  # noqa: E402
 from avoidd.geo import GeoPoint, ned_to_geo  # noqa: E402
 from avoidd.mavlink.codec import mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
-from avoidd.mission.items import MissionItem  # noqa: E402
+from avoidd.mavlink.mission_items import MissionItem  # noqa: E402
 from avoidd.sim.gcs import GroundStation  # noqa: E402
 from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.ports import free_port  # noqa: E402

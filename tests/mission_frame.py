@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.steps import Frame
 
 ORIGIN = GeoPoint(45.0, 7.6, 240.0)

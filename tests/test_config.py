@@ -11,12 +11,12 @@ from typing import Any
 import pytest
 import yaml
 
+from avoidd.check_config import check_config_main
 from avoidd.config import (
     Config,
     ConfigError,
     GuidanceConfig,
     LinkConfig,
-    check_config_main,
     config_from_mapping,
     default_config,
     load_config,

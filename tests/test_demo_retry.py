@@ -8,8 +8,8 @@ import asyncio
 import pytest
 
 from avoidd.clock import Clock
-from avoidd.demo import _script
 from avoidd.mavlink.copter import CopterMode
+from avoidd.sim.demo import _script
 
 
 class _Vehicle:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from avoidd.config import check_config_main
+from avoidd.check_config import check_config_main
 from avoidd.flight_logs import FlightLogs, flight_log_name, folder_problem, is_flight_log, prune
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mission.wpl import read_wpl

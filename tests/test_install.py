@@ -32,7 +32,7 @@ pytestmark = pytest.mark.realtime
 ROOT = Path(__file__).resolve().parents[1]
 CONSTRAINTS = ROOT / "constraints"
 # Modules the extras bring; the runtime must never import them.
-EXTRA_MODULES = ("open3d", "matplotlib", "fcl", "avoidd.sim", "avoidd.demo")
+EXTRA_MODULES = ("open3d", "matplotlib", "fcl", "avoidd.sim")
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -112,9 +112,9 @@ def test_a_simulator_command_without_its_extra_names_the_extra_and_exits_2(drone
 
 
 def test_every_runtime_module_imports_without_the_extras(drone):
-    """Every module of the package but the simulator's, the demo's and the open3d baseline
-    (the bench's, which imports open3d inside its functions) imports on the drone."""
-    skip = ("avoidd.sim", "avoidd.demo", "avoidd.__main__")
+    """Every module of the package but the simulator's (the demo is one of them) imports on
+    the drone."""
+    skip = ("avoidd.sim", "avoidd.__main__")
     modules = sorted(
         ".".join(p.relative_to(ROOT).with_suffix("").parts)
         for p in (ROOT / "avoidd").rglob("*.py"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from avoidd.config import check_config_main
+from avoidd.check_config import check_config_main
 
 ROOT = Path(__file__).resolve().parent.parent
 

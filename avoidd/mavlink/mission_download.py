@@ -10,7 +10,7 @@ from __future__ import annotations
 from enum import Enum
 
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 

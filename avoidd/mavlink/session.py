@@ -22,13 +22,13 @@ from dataclasses import dataclass
 
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.commands import CommandOutcome, CommandTracker
+from avoidd.mavlink.fence import FENCE_PARAMS
 from avoidd.mavlink.mission_download import DownloadState, MissionDownload
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.setpoints import Setpoint, encode_setpoint
 from avoidd.mavlink.signing import TICKS_PER_S, SigningSettings
 from avoidd.mavlink.timesync import TimeSync
 from avoidd.mavlink.vehicle_state import VehicleState
-from avoidd.mission.items import MissionItem
-from avoidd.safety.fence import FENCE_PARAMS
 
 log = logging.getLogger(__name__)
 

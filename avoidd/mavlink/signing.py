@@ -20,15 +20,10 @@ import hashlib
 import os
 import re
 import stat
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from avoidd.errors import AvoiddError
-
-if TYPE_CHECKING:
-    from avoidd.config import LinkConfig
 
 KEY_LEN = 32
 SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01 00:00:00 UTC: signing timestamps count from it
@@ -36,7 +31,6 @@ TICKS_PER_S = 100_000  # the signing timestamp counts 10 microsecond ticks
 _MAX_FILE_BYTES = 4096
 _HEX_KEY = re.compile(r"[0-9a-fA-F]{64}")
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
-KEY_FILE_FIELD = "link.signing_key_file"
 
 
 class KeyFileError(AvoiddError):
@@ -140,21 +134,3 @@ def read_key_file(path: str | Path) -> bytes:
     if not data:
         raise KeyFileError("empty")
     return parse_key(data)
-
-
-def signing_from_config(link: LinkConfig, unix_s: float | None = None) -> SigningSettings | None:
-    """The session's signing settings, or None when no key file is configured.
-
-    Called once at start-up: it reads the key file and, unless `unix_s` is given, the wall
-    clock, for the first signing timestamp only."""
-    from avoidd.config import ConfigError
-
-    if not link.signing_key_file:
-        return None
-    try:
-        key = read_key_file(link.signing_key_file)
-    except KeyFileError as err:
-        raise ConfigError(f"{link.signing_key_file}: {err}", key=KEY_FILE_FIELD) from err
-    wall_s = time.time() if unix_s is None else unix_s
-    return SigningSettings(key, accept_unsigned=link.accept_unsigned,
-                           start_timestamp=timestamp_of(wall_s))

@@ -21,9 +21,9 @@ from avoidd.guidance.velocity_targets import velocity_target
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.commands import CommandOutcome
 from avoidd.mavlink.copter import CopterMode, mode_name
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import VehicleState
-from avoidd.mission.items import MissionItem
 from avoidd.mission.steps import (
     NED,
     Bounds,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from avoidd.geo import GeoPoint, geo_to_ned
 from avoidd.geometry import NED
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 _RELATIVE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _ABSOLUTE = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
 
-from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
+from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 
 HEADER = "QGC WPL 110"
 FIELDS = (

@@ -47,8 +47,8 @@ from functools import lru_cache
 import numpy as np
 import octomap
 
+from avoidd.geometry import NED
 from avoidd.mapping.snapshot import OT_DATA_MARKER, MapExport
-from avoidd.planning.base import NED
 from avoidd.planning.compute import WallMeter
 
 # Edge of the blocks (in cells) the reachability flood fill works on.

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from avoidd.planning.base import NED
+from avoidd.geometry import NED
 from avoidd.planning.collision import EVERY, SOME_HEADINGS, CollisionWorld
 
 # Edge of a search block, in grid cells: 2 (0.2 m at 0.1 m voxels) keeps the search a tenth

@@ -22,9 +22,9 @@ from typing import Any
 from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
+from avoidd.geometry import NED
 from avoidd.log_setup import setup_logging
 from avoidd.mapping.snapshot import MapExport
-from avoidd.planning.base import NED
 from avoidd.planning.replanner import Update
 
 log = logging.getLogger(__name__)

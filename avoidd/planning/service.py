@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
+from avoidd.geometry import NED
 from avoidd.mapping.snapshot import MapExport
-from avoidd.planning.base import NED
 from avoidd.planning.replanner import Replanner, Update
 
 

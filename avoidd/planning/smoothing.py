@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from avoidd.planning.base import NED
+from avoidd.geometry import NED
 
 MotionCheck = Callable[[NED, NED], bool]
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from avoidd.planning.base import NED
+from avoidd.geometry import NED
 from avoidd.planning.collision import Bounds
 from avoidd.planning.settings import PlannerSettings
 

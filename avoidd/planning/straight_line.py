@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from avoidd.planning.base import NED, Path, PlanningFailure
+from avoidd.geometry import NED
+from avoidd.planning.base import Path, PlanningFailure
 
 
 class StraightLinePlanner:

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from avoidd.planning.base import NED
+from avoidd.geometry import NED
 from avoidd.planning.collision import CollisionWorld
 
 _SLIDE_STEP_M = 0.25

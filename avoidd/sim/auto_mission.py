@@ -9,13 +9,11 @@ stepped over. As ArduPilot: latitude/longitude 0 means "here" and altitude 0 "th
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from avoidd.geo import GeoPoint, geo_to_ned
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
+from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.sim.flight_modes import (
     HOLD_YAW,
     WP_ACCEPT_M,
@@ -26,10 +24,8 @@ from avoidd.sim.flight_modes import (
     hold_at,
     travel_yaw,
 )
+from avoidd.sim.mode_vehicle import ModeVehicle
 from avoidd.sim.path import Leg
-
-if TYPE_CHECKING:
-    from avoidd.sim.autopilot import Autopilot
 
 C = mavlink
 NAV_NAMES = {
@@ -43,7 +39,7 @@ TERRAIN_FRAMES = {C.MAV_FRAME_GLOBAL_TERRAIN_ALT, C.MAV_FRAME_GLOBAL_TERRAIN_ALT
 MAX_DO_ITEMS_IN_A_ROW = 1000  # guards against DO_JUMP loops with no NAV item in between
 
 
-def item_ned(ap: Autopilot, item: MissionItem, default_ned: np.ndarray) -> np.ndarray:
+def item_ned(ap: ModeVehicle, item: MissionItem, default_ned: np.ndarray) -> np.ndarray:
     """The NED point an item names; zero lat/lon or altitude fall back to `default_ned`."""
     out = default_ned.copy()
     if item.frame in GLOBAL_FRAMES and (item.x != 0 or item.y != 0):
@@ -65,21 +61,21 @@ class _Nav:
     is_landing = False
     landed_state = mavlink.MAV_LANDED_STATE_IN_AIR
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> tuple[Step, bool]:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> tuple[Step, bool]:
         raise NotImplementedError
 
 
 class _Fly(_Nav):
     """Fly a leg to a point, then hold it `hold_s` seconds (None: forever)."""
 
-    def __init__(self, ap: Autopilot, start: np.ndarray, end: np.ndarray,
+    def __init__(self, ap: ModeVehicle, start: np.ndarray, end: np.ndarray,
                  hold_s: float | None, seq: int) -> None:
         self.leg = Leg(start, end, ap.limits, ap.speed_xy_m_s)
         self.hold_s = hold_s
         self.seq = seq
         self.arrived_s: float | None = None
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> tuple[Step, bool]:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> tuple[Step, bool]:
         if self.arrived_s is None:
             target = self.leg.step(ap.est_pos, dt)
             if self.leg.finished and np.linalg.norm(ap.est_pos - self.leg.end_ned) < WP_ACCEPT_M:
@@ -91,7 +87,7 @@ class _Fly(_Nav):
 
 
 class _Takeoff(_Fly):
-    def __init__(self, ap: Autopilot, end_down: float, seq: int) -> None:
+    def __init__(self, ap: ModeVehicle, end_down: float, seq: int) -> None:
         start = ap.est_pos.copy() if ap.on_ground else ap.controller.stopping_point()
         end = np.array([start[0], start[1], min(end_down, start[2])])
         super().__init__(ap, start, end, 0.0, seq)
@@ -102,11 +98,11 @@ class _LandAt(_Nav):
     is_landing = True
     landed_state = mavlink.MAV_LANDED_STATE_LANDING
 
-    def __init__(self, ap: Autopilot, start: np.ndarray, over: np.ndarray | None) -> None:
+    def __init__(self, ap: ModeVehicle, start: np.ndarray, over: np.ndarray | None) -> None:
         self.approach = None if over is None else Leg(start, over, ap.limits, ap.speed_xy_m_s)
         self.land = Land(ap, over_ned=over)
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> tuple[Step, bool]:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> tuple[Step, bool]:
         if self.approach is not None:
             target = self.approach.step(ap.est_pos, dt)
             if (self.approach.finished
@@ -119,10 +115,10 @@ class _LandAt(_Nav):
 class _Rtl(_Nav):
     is_landing = True
 
-    def __init__(self, ap: Autopilot) -> None:
+    def __init__(self, ap: ModeVehicle) -> None:
         self.rtl = ReturnToLaunch(ap)
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> tuple[Step, bool]:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> tuple[Step, bool]:
         self.landed_state = self.rtl.landed_state(ap)
         return self.rtl.step(ap, t, dt), False
 
@@ -132,12 +128,12 @@ class _Delay(_Nav):
         self.hold = hold
         self.until_s = until_s
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> tuple[Step, bool]:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> tuple[Step, bool]:
         return (hold_at(self.hold), HOLD_YAW), t >= self.until_s
 
 
 class Auto(Behaviour):
-    def __init__(self, ap: Autopilot, t: float) -> None:
+    def __init__(self, ap: ModeVehicle, t: float) -> None:
         super().__init__(ap)
         self._nav: _Nav | None = None
         self._nav_seq = 0
@@ -147,7 +143,7 @@ class Auto(Behaviour):
             self.start(ap, t)
 
     @staticmethod
-    def can_start_landed(ap: Autopilot) -> bool:
+    def can_start_landed(ap: ModeVehicle) -> bool:
         """ArduPilot refuses AUTO on the ground unless the first NAV item is a take-off."""
         for item in ap.mission.items[1:]:
             if item.command in NAV_NAMES:
@@ -158,7 +154,7 @@ class Auto(Behaviour):
     def disarm_on_touchdown(self) -> bool:  # type: ignore[override]
         return self._nav is not None and self._nav.is_landing
 
-    def start(self, ap: Autopilot, t: float) -> None:
+    def start(self, ap: ModeVehicle, t: float) -> None:
         store = ap.mission
         seq = store.current_seq
         if store.complete or seq < 1:
@@ -168,13 +164,13 @@ class Auto(Behaviour):
         store.started = True
         self._begin(ap, seq, t)
 
-    def jump_to(self, ap: Autopilot, seq: int, t: float) -> None:
+    def jump_to(self, ap: ModeVehicle, seq: int, t: float) -> None:
         """MISSION_SET_CURRENT while flying AUTO: start that item now."""
         self._dest = ap.controller.stopping_point()
         ap.mission.complete = False
         self._begin(ap, seq, t)
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if self._nav is None:
             return super().step(ap, t, dt)
         result, done = self._nav.step(ap, t, dt)
@@ -182,16 +178,16 @@ class Auto(Behaviour):
             self._complete_nav(ap, t)
         return result
 
-    def on_touchdown(self, ap: Autopilot, t: float) -> None:
+    def on_touchdown(self, ap: ModeVehicle, t: float) -> None:
         if self._nav is not None and self._nav.is_landing:
             self._complete_nav(ap, t)
 
-    def landed_state(self, ap: Autopilot) -> int:
+    def landed_state(self, ap: ModeVehicle) -> int:
         if ap.on_ground:
             return mavlink.MAV_LANDED_STATE_ON_GROUND
         return self._nav.landed_state if self._nav is not None else super().landed_state(ap)
 
-    def _complete_nav(self, ap: Autopilot, t: float) -> None:
+    def _complete_nav(self, ap: ModeVehicle, t: float) -> None:
         ap.events.text(f"Reached command #{self._nav_seq}")
         if not isinstance(self._nav, _Fly):
             ap.events.items_reached.append(self._nav_seq)
@@ -199,7 +195,7 @@ class Auto(Behaviour):
             self._dest = self._nav.leg.end_ned.copy()
         self._begin(ap, self._nav_seq + 1, t)
 
-    def _begin(self, ap: Autopilot, seq: int, t: float) -> None:
+    def _begin(self, ap: ModeVehicle, seq: int, t: float) -> None:
         """Run DO items from `seq` up to the next NAV item and start that; or finish."""
         store = ap.mission
         for _ in range(MAX_DO_ITEMS_IN_A_ROW):
@@ -214,7 +210,7 @@ class Auto(Behaviour):
         self._hold = self._dest.copy() if not ap.on_ground else ap.est_pos.copy()
         store.complete = True
 
-    def _do(self, ap: Autopilot, seq: int, item: MissionItem) -> int:
+    def _do(self, ap: ModeVehicle, seq: int, item: MissionItem) -> int:
         """Execute a DO/CONDITION item; return the next sequence number."""
         if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
             ap.speed_xy_m_s = float(item.param2)
@@ -225,7 +221,7 @@ class Auto(Behaviour):
                 return int(item.param1)
         return seq + 1
 
-    def _start_nav(self, ap: Autopilot, seq: int, item: MissionItem, t: float) -> None:
+    def _start_nav(self, ap: ModeVehicle, seq: int, item: MissionItem, t: float) -> None:
         ap.mission.current_seq = seq
         ap.events.mission_current_changed = True
         ap.events.text(f"Mission: {seq} {NAV_NAMES[item.command]}")

@@ -10,7 +10,7 @@ import socket
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.options import SimOptions
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

@@ -7,17 +7,14 @@ idle on the ground) and how to steer the heading. GUIDED and AUTO live in their 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from avoidd.mavlink.codec import mavlink
+from avoidd.sim.mode_vehicle import ModeVehicle
 from avoidd.sim.path import Leg
 from avoidd.sim.position_control import ControlTarget
 from avoidd.sim.yaw_control import YawTarget
-
-if TYPE_CHECKING:
-    from avoidd.sim.autopilot import Autopilot
 
 Step = tuple[ControlTarget | None, YawTarget]
 HOLD_YAW = YawTarget()
@@ -27,7 +24,7 @@ LANDED = mavlink.MAV_LANDED_STATE_ON_GROUND
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 
 
-def travel_yaw(ap: Autopilot) -> YawTarget:
+def travel_yaw(ap: ModeVehicle) -> YawTarget:
     """Face the direction of travel when moving (WP_YAW_BEHAVIOR 2), else keep the heading."""
     vel = ap.controller.ref_vel
     if math.hypot(vel[0], vel[1]) < TRAVEL_YAW_MIN_SPEED_M_S:
@@ -44,10 +41,10 @@ class Behaviour:
 
     disarm_on_touchdown = False
 
-    def __init__(self, ap: Autopilot) -> None:
+    def __init__(self, ap: ModeVehicle) -> None:
         self._hold = ap.controller.stopping_point()
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if ap.on_ground:
             return None, HOLD_YAW
         return hold_at(self._hold), HOLD_YAW
@@ -56,10 +53,10 @@ class Behaviour:
         """The estimate jumped by `step_ned` (an EKF reset): targets in it move with it."""
         self._hold = self._hold + step_ned
 
-    def landed_state(self, ap: Autopilot) -> int:
+    def landed_state(self, ap: ModeVehicle) -> int:
         return LANDED if ap.on_ground else IN_AIR
 
-    def on_touchdown(self, ap: Autopilot, t: float) -> None:
+    def on_touchdown(self, ap: ModeVehicle, t: float) -> None:
         """Called on the step the airframe touches the ground while armed."""
 
 
@@ -70,7 +67,7 @@ class Hold(Behaviour):
 class Stabilize(Behaviour):
     """STABILIZE / ALT_HOLD with no pilot input: level, hold altitude, drift with the wind."""
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if ap.on_ground:
             return None, HOLD_YAW
         return ControlTarget(pos_ned=np.array([np.nan, np.nan, self._hold[2]]),
@@ -82,19 +79,19 @@ class Land(Behaviour):
 
     disarm_on_touchdown = True
 
-    def __init__(self, ap: Autopilot, over_ned: np.ndarray | None = None) -> None:
+    def __init__(self, ap: ModeVehicle, over_ned: np.ndarray | None = None) -> None:
         super().__init__(ap)
         if over_ned is not None:
             self._hold = over_ned.copy()
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if ap.on_ground:
             return None, HOLD_YAW
         target = ControlTarget(pos_ned=np.array([self._hold[0], self._hold[1], np.nan]),
                                vel_ned=np.array([0.0, 0.0, ap.options.land_speed_m_s]))
         return target, HOLD_YAW
 
-    def landed_state(self, ap: Autopilot) -> int:
+    def landed_state(self, ap: ModeVehicle) -> int:
         return LANDED if ap.on_ground else mavlink.MAV_LANDED_STATE_LANDING
 
 
@@ -103,7 +100,7 @@ class ReturnToLaunch(Behaviour):
 
     disarm_on_touchdown = True
 
-    def __init__(self, ap: Autopilot) -> None:
+    def __init__(self, ap: ModeVehicle) -> None:
         super().__init__(ap)
         start = ap.controller.stopping_point() if not ap.on_ground else ap.est_pos.copy()
         home = ap.home_ned
@@ -114,7 +111,7 @@ class ReturnToLaunch(Behaviour):
         self._phase = "climb"
         self._land: Land | None = None
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if self._land is not None:
             return self._land.step(ap, t, dt)
         if ap.on_ground and self._phase == "climb" and self._leg.length_m < 1e-3:
@@ -129,7 +126,7 @@ class ReturnToLaunch(Behaviour):
                 self._land = Land(ap, over_ned=self._return_end)
         return target, HOLD_YAW
 
-    def landed_state(self, ap: Autopilot) -> int:
+    def landed_state(self, ap: ModeVehicle) -> int:
         if self._land is not None:
             return self._land.landed_state(ap)
         return super().landed_state(ap)

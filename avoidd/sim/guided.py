@@ -11,19 +11,16 @@ from __future__ import annotations
 
 import math
 from enum import Enum
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from avoidd.mavlink.codec import mavlink
 from avoidd.sim.flight_modes import HOLD_YAW, Behaviour, Step, hold_at, travel_yaw
+from avoidd.sim.mode_vehicle import ModeVehicle
 from avoidd.sim.position_control import ControlTarget
 from avoidd.sim.setpoints import Setpoint, SetpointKind
 from avoidd.sim.shaping import limit_ned
 from avoidd.sim.yaw_control import YawTarget
-
-if TYPE_CHECKING:
-    from avoidd.sim.autopilot import Autopilot
 
 TAKEOFF_DONE_M = 0.2
 
@@ -38,7 +35,7 @@ class Submode(Enum):
 
 
 class Guided(Behaviour):
-    def __init__(self, ap: Autopilot) -> None:
+    def __init__(self, ap: ModeVehicle) -> None:
         super().__init__(ap)
         self.submode = Submode.IDLE if ap.on_ground else Submode.HOLD
         self._pos = self._hold.copy()
@@ -51,7 +48,7 @@ class Guided(Behaviour):
     def flying(self) -> bool:
         return self.submode is not Submode.IDLE
 
-    def takeoff(self, ap: Autopilot, alt_down_m: float) -> None:
+    def takeoff(self, ap: ModeVehicle, alt_down_m: float) -> None:
         """Climb straight up from the current position to NED down `alt_down_m`."""
         self._pos = np.array([ap.est_pos[0], ap.est_pos[1], alt_down_m])
         self._vel = np.zeros(3)
@@ -65,7 +62,7 @@ class Guided(Behaviour):
     def set_yaw(self, target: YawTarget) -> None:
         self._yaw = target
 
-    def setpoint(self, ap: Autopilot, sp: Setpoint, t: float) -> None:
+    def setpoint(self, ap: ModeVehicle, sp: Setpoint, t: float) -> None:
         """Apply a decoded setpoint; callers only pass them while flying."""
         if sp.kind is SetpointKind.REJECTED:
             return
@@ -92,7 +89,7 @@ class Guided(Behaviour):
         else:
             self._yaw = None
 
-    def step(self, ap: Autopilot, t: float, dt: float) -> Step:
+    def step(self, ap: ModeVehicle, t: float, dt: float) -> Step:
         if ap.on_ground and self.submode is not Submode.TAKEOFF:
             self.submode = Submode.IDLE  # touched down: a new take-off command is needed
         if self.submode is Submode.IDLE:
@@ -127,13 +124,13 @@ class Guided(Behaviour):
                                  speed_xy_m_s=ap.speed_xy_m_s), yaw
         return hold_at(self._pos), yaw
 
-    def _enter_hold(self, ap: Autopilot) -> None:
+    def _enter_hold(self, ap: ModeVehicle) -> None:
         self._pos = ap.controller.stopping_point()
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)
         self.submode = Submode.HOLD
 
-    def landed_state(self, ap: Autopilot) -> int:
+    def landed_state(self, ap: ModeVehicle) -> int:
         if self.submode is Submode.TAKEOFF:
             return mavlink.MAV_LANDED_STATE_TAKEOFF
         return super().landed_state(ap)

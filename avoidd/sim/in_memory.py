@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from avoidd.companion import Companion
 from avoidd.config import Config, default_config
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.sequencer import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
 from avoidd.planning.from_config import make_replanner

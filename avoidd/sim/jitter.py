@@ -26,9 +26,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from avoidd.geometry import NED
 from avoidd.sim.world_file import BoxSpec, CylinderSpec, ObstacleSpec, SphereSpec, WorldSpec
 
-Ned = tuple[float, float, float]
 _SAME_PLACE_M = 1e-6  # waypoints closer than this horizontally are one place (e.g. stacked)
 
 
@@ -50,7 +50,7 @@ def jitter_world(spec: WorldSpec, rng: np.random.Generator, obstacle_m: float = 
 
 
 def jitter_mission(waypoints: Sequence[Sequence[float]], rng: np.random.Generator,
-                   start_m: float = 0.5, goal_m: float = 0.5) -> list[Ned]:
+                   start_m: float = 0.5, goal_m: float = 0.5) -> list[NED]:
     """The waypoints with the start moved horizontally by up to `start_m` and the goal by up
     to `goal_m` (uniform over a disc); downs and the waypoints between stay.
 
@@ -69,7 +69,7 @@ def jitter_mission(waypoints: Sequence[Sequence[float]], rng: np.random.Generato
     return out
 
 
-def _stack(points: list[Ned]) -> int:
+def _stack(points: list[NED]) -> int:
     """How many leading points share the first one's horizontal position."""
     count = 1
     while count < len(points) and math.dist(points[count][:2], points[0][:2]) < _SAME_PLACE_M:

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
-from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
+from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.sim.mission_store import MAX_ITEMS, MissionStore
 from avoidd.sim.msgfactory import FACTORY as _F
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 MAX_ITEMS = 700  # ArduPilot's limit on boards with the mission in flash; counts include home
 

@@ -27,10 +27,10 @@ from functools import cached_property
 
 import numpy as np
 
+from avoidd.geometry import NED
 from avoidd.sim.world import World
 from avoidd.sim.world_file import BoxSpec, CylinderSpec, MeshSpec, ObstacleSpec, SphereSpec
 
-Ned = tuple[float, float, float]
 HALF_HEIGHT_M = 0.25  # the drone's half height: obstacles this close in altitude count
 _EPS_M = 1e-6  # a point this far inside an outline is in it; on the edge is free
 
@@ -40,7 +40,7 @@ class OptimumPath:
     """The route as NED points (waypoints included) and its 3D length; climbs count, with the
     down changing linearly along each leg's horizontal path."""
 
-    points: list[Ned]
+    points: list[NED]
     length_m: float
     leg_lengths_m: tuple[float, ...]
 
@@ -62,7 +62,7 @@ def optimum_path(world: World, waypoints_ned: Sequence[Sequence[float]], half_ex
         raise ValueError(f"need half_extent_m >= 0 and resolution_m > 0, got {half_extent_m}, "
                          f"{resolution_m}")
     spaces: dict[tuple[float, float], _FreeSpace] = {}
-    points: list[Ned] = [_ned(wps[0])]
+    points: list[NED] = [_ned(wps[0])]
     legs: list[float] = []
     for i in range(1, len(wps)):
         a, b = wps[i - 1], wps[i]
@@ -333,5 +333,5 @@ def _where(p: np.ndarray) -> str:
     return f"N {p[0]:.2f} E {p[1]:.2f} D {p[2]:.2f}"
 
 
-def _ned(p: np.ndarray) -> Ned:
+def _ned(p: np.ndarray) -> NED:
     return float(p[0]), float(p[1]), float(p[2])

@@ -12,9 +12,8 @@ from os import PathLike
 
 import numpy as np
 
+from avoidd.geometry import NED
 from avoidd.sim.track import TrackSample
-
-Ned = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -26,10 +25,10 @@ class FlightSummary:
     max_deviation_m: float
     waypoint_miss_m: list[float]
     max_speed_m_s: float
-    landed_at: Ned | None
+    landed_at: NED | None
 
 
-def summarize(track: Sequence[TrackSample], waypoints_ned: Sequence[Ned]) -> FlightSummary:
+def summarize(track: Sequence[TrackSample], waypoints_ned: Sequence[NED]) -> FlightSummary:
     """Summarize a ground-truth track against the planned waypoints (NED, metres).
 
     - distance: 3D path length of the whole track.
@@ -95,7 +94,7 @@ class MapView:
 
 
 def write_flight_png(path: str | PathLike[str], track: Sequence[TrackSample],
-                     waypoints_ned: Sequence[Ned], title: str = "avoidd demo",
+                     waypoints_ned: Sequence[NED], title: str = "avoidd demo",
                      map_view: MapView | None = None) -> None:
     """Plot the track top-down, altitude and speed over time (and, with `map_view`, a
     top-down slice of the map against the true obstacles), and save a PNG."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from avoidd.geo import GeoPoint
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.steps import NED, Frame, Land, Takeoff, Waypoint, to_steps
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from avoidd.config import Config, default_config
 from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
-from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
+from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
 from avoidd.planning.from_config import airframe_half_m
 from avoidd.sim.assessment import clearance, track_length_m

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.autopilot import Autopilot
 from avoidd.sim.commands import Command, CommandHandler
 from avoidd.sim.mission_server import MissionServer

@@ -24,7 +24,8 @@ import numpy as np
 
 from avoidd.config import Config, default_config
 from avoidd.geo import GeoPoint, ned_to_geo
-from avoidd.mission.items import MissionItem
+from avoidd.geometry import NED
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.wpl import write_wpl
 from avoidd.sim.world import World
 from avoidd.sim.world_file import WorldSpec
@@ -43,7 +44,6 @@ _PAD_HALF_M = (0.4, 0.4, 0.25)  # the drone box over the take-off and landing sp
 _MAV_FRAME_GLOBAL, _MAV_FRAME_GLOBAL_RELATIVE_ALT = 0, 3
 _NAV_WAYPOINT, _NAV_LAND, _NAV_TAKEOFF = 16, 21, 22
 
-Ned = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class Generated:
     kind: str
     seed: int
     spec: WorldSpec
-    route: tuple[Ned, ...]  # the take-off top, then each waypoint (NED from home)
+    route: tuple[NED, ...]  # the take-off top, then each waypoint (NED from home)
     features: dict
     draw: int  # how many draws were refused before this one
 
@@ -103,7 +103,7 @@ def generate(kind: str, seed: int) -> Generated:
     raise RuntimeError(f"{world_name(kind, seed)}: no usable draw in {MAX_DRAWS}: {last}")
 
 
-def problem(spec: WorldSpec, route: tuple[Ned, ...] | list[Ned], config: Config,
+def problem(spec: WorldSpec, route: tuple[NED, ...] | list[NED], config: Config,
             radius_m: float | None = None) -> str | None:
     """Why the mission `route` (take-off top, waypoints) cannot be flown in `spec`, or None:
     the first leg's length, the ceiling, the take-off and landing spots, the optimum."""
@@ -130,7 +130,7 @@ def problem(spec: WorldSpec, route: tuple[Ned, ...] | list[Ned], config: Config,
     return None
 
 
-def altitude_problem(route: tuple[Ned, ...] | list[Ned], config: Config) -> str | None:
+def altitude_problem(route: tuple[NED, ...] | list[NED], config: Config) -> str | None:
     """A waypoint lower than the planner lets the drone box's centre go (`min_altitude_m`
     plus half the box): there the mission holds at its take-off top, saying nothing."""
     p = config.planning
@@ -142,7 +142,7 @@ def altitude_problem(route: tuple[Ned, ...] | list[Ned], config: Config) -> str 
     return None
 
 
-def spot_problem(spec: WorldSpec, route: tuple[Ned, ...] | list[Ned]) -> str | None:
+def spot_problem(spec: WorldSpec, route: tuple[NED, ...] | list[NED]) -> str | None:
     """Whether a static obstacle stands over the take-off spot (under the first point) or
     the landing spot (under the last), where the vehicle climbs and descends in place."""
     static = World(replace(spec, moving=()))
@@ -156,7 +156,7 @@ def spot_problem(spec: WorldSpec, route: tuple[Ned, ...] | list[Ned]) -> str | N
     return None
 
 
-def mission_items(route: tuple[Ned, ...] | list[Ned], home: GeoPoint) -> list[MissionItem]:
+def mission_items(route: tuple[NED, ...] | list[NED], home: GeoPoint) -> list[MissionItem]:
     """Home, take-off to the first point's altitude, each waypoint, land at the last one: the
     items the shipped missions hold (altitudes relative to home)."""
     items = [MissionItem(0, _MAV_FRAME_GLOBAL, _NAV_WAYPOINT, x=round(home.lat_deg * 1e7),

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.wpl import read_wpl
 
 DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.waypoints"

@@ -8,7 +8,7 @@ import math
 from avoidd.config import default_config
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.harness import Pipe
 from avoidd.sim.in_memory import make_flight
 

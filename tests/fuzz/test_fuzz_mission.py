@@ -16,6 +16,7 @@ from mission_frame import FRAME, HOME, ORIGIN, REL, item_at
 
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
+from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import (
     Attitude,
@@ -25,7 +26,6 @@ from avoidd.mavlink.vehicle_state import (
     Stamped,
     VehicleState,
 )
-from avoidd.mission.items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
 from avoidd.mission.steps import (
     MAX_ALTITUDE_M,

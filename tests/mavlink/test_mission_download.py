@@ -2,7 +2,7 @@ import random
 
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.mission_download import DownloadState, MissionDownload
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 ITEMS = [MissionItem(seq=i, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                      command=mavlink.MAV_CMD_NAV_WAYPOINT, x=450000000 + i, y=76000000, z=5.0)

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from avoidd.config import ConfigError, check_config_main, default_config, load_config
+from avoidd.check_config import check_config_main
+from avoidd.cli import main as cli_main
+from avoidd.config import ConfigError, default_config, load_config
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.session import CommandDone, CompanionSession, SessionSettings
 from avoidd.mavlink.signing import (
@@ -21,10 +23,10 @@ from avoidd.mavlink.signing import (
     parse_key,
     passphrase_key,
     read_key_file,
-    signing_from_config,
     timestamp_of,
 )
 from avoidd.mission.wpl import read_wpl
+from avoidd.settings_from_config import signing_from_config
 from avoidd.sim.cli import ArgError, parse_config
 from avoidd.sim.options import SimOptions
 from avoidd.sim.vehicle import SimVehicle
@@ -109,18 +111,24 @@ def test_unusable_key_files_say_why(tmp_path: Path, data: bytes, problem: str) -
 
 
 @pytest.mark.parametrize("mode", [0o640, 0o604, 0o660, 0o610])
-def test_key_file_open_to_group_or_others_is_refused(tmp_path: Path, mode: int) -> None:
+def test_key_file_open_to_group_or_others_is_refused(tmp_path: Path, mode: int,
+                                                     capsys: pytest.CaptureFixture) -> None:
     path = _key_file(tmp_path, b"passphrase\n", mode)
     with pytest.raises(KeyFileError, match=f"mode {mode:04o} gives group or others access"):
         check_private(path)
     config = tmp_path / "config.yaml"
     config.write_text(f"link:\n  signing_key_file: {str(path)!r}\n", encoding="utf-8")
     with pytest.raises(ConfigError) as info:
-        load_config(config)
+        signing_from_config(load_config(config).link)
     assert info.value.key == "link.signing_key_file"
-    assert str(info.value) == (
-        f"{config}: link.signing_key_file: {path}: mode {mode:04o} gives group or others "
-        "access; the key must be private to its owner (chmod 600)")
+    problem = (f"{config}: link.signing_key_file: {path}: mode {mode:04o} gives group or "
+               "others access; the key must be private to its owner (chmod 600)")
+    assert str(info.value.with_source(str(config))) == problem
+    for command in (["check-config", str(config)], ["run", "--config", str(config)]):
+        capsys.readouterr()
+        assert cli_main(command) == 2  # `run` stops before it opens the link
+        err = capsys.readouterr().err.strip()
+        assert err.removeprefix("avoidd: ") == problem, command
 
 
 def test_missing_key_file_is_a_config_error(tmp_path: Path) -> None:

@@ -4,7 +4,7 @@ import pytest
 from mission_frame import FRAME, REL, item_at
 
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.steps import (
     ChangeSpeed,
     Land,

@@ -11,11 +11,11 @@ import pytest
 
 from avoidd.config import default_config
 from avoidd.mavlink.codec import mavlink
+from avoidd.mavlink.fence import autopilot_fence
 from avoidd.mavlink.session import _plan_of
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mission.sequencer import MissionSequencer, SequencerSettings
 from avoidd.mission.steps import Bounds, MissionError, Takeoff, Waypoint, check_bounds
-from avoidd.safety.fence import autopilot_fence
 from avoidd.sim.crafted import home_item, item_at, takeoff_item
 from avoidd.sim.in_memory import make_flight
 

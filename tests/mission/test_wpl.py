@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from avoidd.mavlink.codec import mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.wpl import WplError, format_wpl, parse_wpl, read_wpl, write_wpl
 
 # As Mission Planner saves it: CRLF line ends, home as item 0 in frame 0 (absolute altitude),

@@ -25,11 +25,11 @@ from avoidd.geometry import camera_mount
 from avoidd.mapping.snapshot import MapSnapshot, octree_from_snapshot
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.transport import make_link
-from avoidd.mission.items import MissionItem
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.perception.replay import replay_recording
 from avoidd.perception.worker import PerceptionProcess, PerceptionReport
+from avoidd.replay import replay_recording
 from avoidd.sensing.recording import FRAMES_INDEX, TLOG
 from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel

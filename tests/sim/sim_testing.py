@@ -146,7 +146,7 @@ class World:
 # --- mission protocol, GCS side ------------------------------------------------------------
 def upload(link: Link, items: list, legacy: bool = False, timeout_s: float = 5.0) -> int:
     """Upload MissionItems (item 0 = home) answering each MISSION_REQUEST; returns the ack."""
-    from avoidd.mission.items import GLOBAL_FRAMES
+    from avoidd.mavlink.mission_items import GLOBAL_FRAMES
 
     start = len(link.inbox)
     link.send(link.mav.mission_count_encode(1, 1, len(items), 0))
@@ -176,7 +176,7 @@ def upload(link: Link, items: list, legacy: bool = False, timeout_s: float = 5.0
 
 def download(link: Link, legacy: bool = False) -> list:
     """Download the mission with MISSION_REQUEST_INT (or legacy MISSION_REQUEST)."""
-    from avoidd.mission.items import MissionItem
+    from avoidd.mavlink.mission_items import MissionItem
 
     link.send(link.mav.mission_request_list_encode(1, 1, 0))
     count = link.wait_for("MISSION_COUNT").count

@@ -8,7 +8,7 @@ import pytest
 
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.gcs import GroundStation
 
 Drop = Callable[[MAVLinkMessage], bool]

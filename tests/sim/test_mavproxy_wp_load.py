@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from avoidd.mavlink.codec import Codec
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.ports import free_port
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")

@@ -10,7 +10,7 @@ from test_sim_mission_protocol import mission, wp
 
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 

@@ -9,7 +9,7 @@ from sim_testing import World, download, upload
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.options import SimOptions
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT

@@ -22,8 +22,8 @@ from avoidd.compat import BaseExceptionGroup, TaskGroup
 from avoidd.config import default_config
 from avoidd.mapping.snapshot import snapshot_occupied_centres
 from avoidd.mavlink.copter import CopterMode
+from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.transport import Link, make_link
-from avoidd.mission.items import MissionItem
 from avoidd.mission.wpl import WplError, read_wpl
 from avoidd.perception.settings import mount
 from avoidd.perception.worker import PerceptionReport
