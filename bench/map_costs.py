@@ -16,16 +16,13 @@ from pathlib import Path
 import numpy as np
 import octomap
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mapping"))
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+sys.path[:0] = [str(TESTS), str(TESTS / "mapping")]
+from fcl_map import FclBoxChecker, fcl_box_collides, fcl_octree  # noqa: E402
 from map_scenes import FLOOR, Box, frame, walking_person, wall_x  # noqa: E402
 
 from avoidd.mapping.local_map import LocalMap  # noqa: E402
-from avoidd.mapping.snapshot import (  # noqa: E402
-    FclBoxChecker,
-    fcl_box_collides,
-    fcl_octree,
-    octree_from_snapshot,
-)
+from avoidd.mapping.snapshot import octree_from_snapshot  # noqa: E402
 
 SIDE = [Box(np.array([-10.0, -3.23, -4.0]), np.array([620.0, -3.03, 0.0])),
         Box(np.array([-10.0, 3.03, -4.0]), np.array([620.0, 3.23, 0.0])),

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -28,12 +29,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from baseline_open3d import open3d_baseline  # noqa: E402
+
 from avoidd.config import default_config  # noqa: E402
 from avoidd.geometry import Pose  # noqa: E402
 from avoidd.perception.pipeline import PerceptionPipeline  # noqa: E402
 from avoidd.perception.pose_ring import PoseSample  # noqa: E402
 from avoidd.perception.settings import filter_settings, map_settings, mount  # noqa: E402
-from avoidd.sensing.baseline_open3d import open3d_baseline  # noqa: E402
 from avoidd.sensing.frame import DepthFrame, Intrinsics  # noqa: E402
 from avoidd.sim.depth_camera import CameraModel, render  # noqa: E402
 from avoidd.sim.world import load_world  # noqa: E402

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -24,12 +24,6 @@ class TrackSample:
     armed: bool
     landed: bool
     setpoints_received: int = 0  # SET_POSITION_TARGET_LOCAL_NED received so far, obeyed or not
-
-
-def write_track(path: Path, samples: Iterable[TrackSample]) -> None:
-    with path.open("w") as f:
-        for s in samples:
-            f.write(json.dumps(asdict(s)) + "\n")
 
 
 def append_sample(f, sample: TrackSample) -> None:

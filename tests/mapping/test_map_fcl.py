@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import sys
-
+import fcl_map
 import numpy as np
 import pytest
+from fcl_map import FclBoxChecker, char_values, fcl_box_collides, fcl_octree
 from map_scenes import crossing_map
 
-from avoidd.mapping import snapshot as snapshot_module
 from avoidd.mapping.occupancy import Occupancy
-from avoidd.mapping.snapshot import FclBoxChecker, char_values, fcl_box_collides, fcl_octree
 
 fcl = pytest.importorskip("fcl")
 
@@ -41,7 +39,7 @@ def test_occupied_collides_free_does_not(mapped):
 def test_whole_file_gives_a_wrong_tree(mapped):
     m, snap = mapped
     good = fcl_octree(snap)
-    whole = char_values(snap.binary, snapshot_module._char_unsigned)
+    whole = char_values(snap.binary, fcl_map._char_unsigned)
     bad = fcl.OcTree(snap.resolution_m, whole)
     boxes = np.random.default_rng(5).uniform([-1, -3, -3], [5, 3, 1], (400, 3))
     truth = [m.state_of_box(c, DRONE) == Occupancy.OCCUPIED for c in boxes]
@@ -92,15 +90,15 @@ class _UnsignedCharFcl:
 @pytest.mark.parametrize("guess", [False, True])
 def test_the_stream_reaches_an_unsigned_char_fcl_as_its_bytes(mapped, monkeypatch, guess):
     _, snap = mapped
-    stream = snapshot_module.data_stream(snap.binary)
+    stream = fcl_map.data_stream(snap.binary)
     assert max(stream) > 127  # else signedness would not matter
     fake = _UnsignedCharFcl()
-    monkeypatch.setitem(sys.modules, "fcl", fake)
-    monkeypatch.setattr(snapshot_module, "_char_unsigned", guess)
+    monkeypatch.setattr(fcl_map, "fcl", fake)
+    monkeypatch.setattr(fcl_map, "_char_unsigned", guess)
     fcl_octree(snap)
     fcl_octree(snap)
     assert fake.streams == [list(stream), list(stream)]
-    assert snapshot_module._char_unsigned
+    assert fcl_map._char_unsigned
 
 
 def test_char_values_keep_the_bits_either_way():

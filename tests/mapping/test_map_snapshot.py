@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fcl_map import data_stream
 from map_scenes import crossing_frames
 
 from avoidd.mapping.local_map import LocalMap
-from avoidd.mapping.snapshot import data_stream, octree_from_snapshot
+from avoidd.mapping.snapshot import octree_from_snapshot
 
 SENSOR = np.array([0.0, 0.0, -1.0])
 

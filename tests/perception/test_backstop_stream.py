@@ -8,13 +8,13 @@ import math
 
 import numpy as np
 import pytest
+from synthetic_depth import D435_640, Rect, render_depth
 
 from avoidd.config import default_config
 from avoidd.geometry import Pose, camera_mount
 from avoidd.perception.backstop import SectorStream, sector_settings
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.pose_history import PoseHistory
-from avoidd.sensing.synthetic import D435_640, Rect, render_depth
 
 MOUNT = camera_mount((0.0, 0.0, 0.0))
 

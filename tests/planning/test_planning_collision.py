@@ -8,6 +8,7 @@ import time
 import numpy as np
 import octomap
 import pytest
+from fcl_map import FclBoxChecker, fcl_octree
 from planning_scenes import (
     DENSE_VEHICLE,
     HALF,
@@ -25,7 +26,6 @@ from planning_scenes import (
 
 from avoidd.mapping.keys import box_key_range, box_voxel_centres
 from avoidd.mapping.occupancy import Occupancy
-from avoidd.mapping.snapshot import FclBoxChecker, fcl_octree
 from avoidd.planning.collision import Bounds, CollisionWorld, _ot_leaves
 
 START = (0.0, 0.0, -1.5)

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import octomap
 import pytest
+from fcl_map import FclBoxChecker, fcl_octree
 from planning_scenes import (
     DENSE_VEHICLE,
     NEAR_M,
@@ -22,7 +23,6 @@ from planning_scenes import (
     dense_field_rig,
 )
 
-from avoidd.mapping.snapshot import FclBoxChecker, fcl_octree
 from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld, headings_of
 from avoidd.planning.grid_search import grid_path
 from avoidd.planning.turn_room import give_turns_room

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from fcl_map import FclBoxChecker, fcl_octree
 from planning_scenes import (
     DENSE_VEHICLE,
     HALF,
@@ -20,7 +21,6 @@ from planning_scenes import (
     world_of,
 )
 
-from avoidd.mapping.snapshot import FclBoxChecker, fcl_octree
 from avoidd.planning.base import (
     GOAL_OCCUPIED,
     NO_PATH_FOUND,

@@ -6,11 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from synthetic_depth import noisy_depth
 
 from avoidd.safety.frame_freeze import FrameFreezeDetector, frame_digest
 from avoidd.safety.health import Action, HealthInputs, HealthLimits, assess
 from avoidd.sensing.frame import DepthFrame, Intrinsics
-from avoidd.sensing.synthetic import noisy_depth
 
 SMALL = Intrinsics(64, 48, 60.0, 60.0, 32.0, 24.0, 0.001)
 PERIOD_S = 1 / 30

@@ -8,11 +8,11 @@ import time
 
 import numpy as np
 import pytest
+from synthetic_depth import D435_640, Rect, noisy_depth, render_depth
 
 from avoidd.geometry import Pose, camera_mount, rotation_from_euler
 from avoidd.sensing.frame import DepthFrame, FrameError
 from avoidd.sensing.obstacle_distance import UNKNOWN_CM, SectorSettings, obstacle_sectors
-from avoidd.sensing.synthetic import D435_640, Rect, noisy_depth, render_depth
 
 SETTINGS = SectorSettings(max_range_m=5.0, airframe_box_m=(0.0, 0.0, 0.0)).validate()
 CLEAR = SETTINGS.max_distance_cm + 1  # MAVLink: max_distance + 1 = no obstacle

@@ -1,6 +1,14 @@
 
 import numpy as np
 import pytest
+from synthetic_depth import (
+    D435_640,
+    Rect,
+    default_scene,
+    noisy_depth,
+    render_depth,
+    spurious_fraction,
+)
 
 from avoidd.geometry import Pose, camera_mount
 from avoidd.sensing.filters import (
@@ -12,14 +20,6 @@ from avoidd.sensing.filters import (
     voxel_centres,
 )
 from avoidd.sensing.frame import DepthFrame, FrameError
-from avoidd.sensing.synthetic import (
-    D435_640,
-    Rect,
-    default_scene,
-    noisy_depth,
-    render_depth,
-    spurious_fraction,
-)
 
 SETTINGS = FilterSettings()
 FORWARD = camera_mount((0.0, 0.0, 0.0))
@@ -174,7 +174,7 @@ def test_bad_settings_name_the_field():
 
 def test_open3d_baseline_leaves_more_spurious_points():
     pytest.importorskip("open3d")
-    from avoidd.sensing.baseline_open3d import compare_on_synthetic
+    from baseline_open3d import compare_on_synthetic
 
     report = compare_on_synthetic(repeats=1)
     print(report)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from avoidd.sim.track import TrackSample, read_track, write_track
+from avoidd.sim.track import TrackSample, append_sample, read_track
 
 
 def _sample(t: float) -> TrackSample:
@@ -16,7 +16,9 @@ def _sample(t: float) -> TrackSample:
 
 def test_a_line_still_being_written_is_left_for_the_next_read(tmp_path):
     path = tmp_path / "track.jsonl"
-    write_track(path, [_sample(0.0), _sample(0.1)])
+    with path.open("w") as f:  # as the simulator writes it
+        for t in (0.0, 0.1):
+            append_sample(f, _sample(t))
     whole = path.read_text()
     path.write_text(whole + whole.splitlines()[0][:20])  # a third line, half written
     assert [s.t_s for s in read_track(path)] == [0.0, 0.1]

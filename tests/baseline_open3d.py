@@ -2,7 +2,7 @@
 
 Pass-through (range limits), voxel grid and statistical outlier removal on the full frame, as
 a point-cloud library does it. open3d is imported inside the functions: the daemon on the
-drone does not need it (it is in the `sim` extra).
+drone does not need it (it is in the `sim` extra), and this module is not in the package.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import time
 from typing import Any
 
 import numpy as np
+from synthetic_depth import D435_640, default_scene, noisy_depth, spurious_fraction
 
 from avoidd.geometry import Pose, camera_mount
 from avoidd.sensing.filters import FilterSettings, back_project, process, to_world
 from avoidd.sensing.frame import DepthFrame, Intrinsics
-from avoidd.sensing.synthetic import D435_640, default_scene, noisy_depth, spurious_fraction
 
 __all__ = ["compare_on_synthetic", "open3d_baseline"]
 
