@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import signal
 import time
@@ -28,9 +29,10 @@ from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
+from avoidd.planning.registry import planner_kind
 from avoidd.safety.drop_notices import DropNotices
 from avoidd.sensing.recording import BackgroundTlogWriter
-from avoidd.settings_from_config import session_settings
+from avoidd.settings_from_config import make_replanner, session_settings
 from avoidd.systemd_notify import Notifier
 
 log = logging.getLogger(__name__)
@@ -70,11 +72,13 @@ class Daemon:
                            else PerceptionProcess(config, self.clock,
                                                   config.logging.level.upper(), record_dir))
         self.planner = None
-        if config.planning.planner != "straight_line":
-            if self.perception is None:
-                log.warning("camera.source is none: with no map the %s planner finds no "
-                            "path, and the vehicle holds", config.planning.planner)
-            self.planner = PlannerProcess(config, self.clock, config.logging.level.upper())
+        kind = planner_kind(config.planning.planner)
+        if kind.own_process:
+            self.planner = PlannerProcess(functools.partial(make_replanner, config), self.clock,
+                                          config.logging.level.upper())
+        if kind.needs_map and self.perception is None:
+            log.warning("camera.source is none: with no map the %s planner finds no path, "
+                        "and the vehicle holds", kind.name)
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
                                    self.planner, session)

@@ -24,10 +24,9 @@ from avoidd.mavlink.session import (
     ParamValue,
     SessionSettings,
 )
-from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
+from avoidd.mission.sequencer import MissionSequencer, Phase
 from avoidd.perception.backstop import ObstacleSectors
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning, PlanningPort
 from avoidd.safety.health import (
     Action,
@@ -35,12 +34,16 @@ from avoidd.safety.health import (
     HealthInputs,
     HealthMonitor,
     assess,
-    camera_expected,
-    health_limits,
-    planner_expected,
 )
 from avoidd.safety.pose_jump import PoseJumpDetector
-from avoidd.settings_from_config import session_settings
+from avoidd.settings_from_config import (
+    camera_expected,
+    health_limits,
+    make_replanner,
+    planner_expected,
+    sequencer_settings,
+    session_settings,
+)
 
 log = logging.getLogger(__name__)
 
@@ -49,31 +52,6 @@ _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a 
 # GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
 # moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
 GUID_TIMEOUT_MAX_S = 0.5
-
-
-def sequencer_settings(config: Config) -> SequencerSettings:
-    g = config.guidance
-    return SequencerSettings(
-        start_on_auto=config.mission.start_on_auto,
-        acceptance_radius_m=config.mission.acceptance_radius_m,
-        cruise_speed_m_s=g.cruise_speed_m_s,
-        max_speed_m_s=g.max_speed_m_s,
-        max_accel_m_s2=g.max_accel_m_s2,
-        takeoff_alt_tolerance_m=g.takeoff_alt_tolerance_m,
-        mode=g.mode,
-        yaw_rate_deg_s=g.yaw_rate_deg_s,
-        max_lead_m=g.max_lead_m,
-        latency_budget_m=g.latency_budget_m,
-        thesis_accept_m=g.thesis_accept_m,
-        retry_s=config.planning.retry_s,
-        target=g.target,
-        velocity_gain=g.velocity_gain,
-        max_detour=config.planning.max_detour,
-        no_progress_s=config.planning.no_progress_s,
-        max_leg_m=config.mission.max_leg_m,
-        ceiling_m=config.planning.max_altitude_m,
-        fence_radius_m=config.planning.fence_radius_m or None,
-    )
 
 
 class PoseSink(Protocol):

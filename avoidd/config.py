@@ -25,6 +25,7 @@ import yaml
 
 from avoidd.errors import AvoiddError
 from avoidd.mavlink.link_url import LinkUrl, parse_link_url
+from avoidd.planning.registry import PLANNERS
 
 __all__ = [
     "BackstopConfig",
@@ -352,8 +353,7 @@ class PlanningConfig(_Section):
 
     SECTION: ClassVar[str] = "planning"
 
-    planner: str = _setting("informed_rrt_star", "path planner", choices=(
-        "informed_rrt_star", "rrt_connect", "aorrtc", "bit_star", "straight_line"))
+    planner: str = _setting("informed_rrt_star", "path planner", choices=tuple(PLANNERS))
     range_m: float = _setting(4.0, "longest motion the planner adds to its tree", min=0.2,
                               max=50)
     rewire_factor: float = _setting(1.5, "Informed-RRT* rewiring radius factor", min=1.0,

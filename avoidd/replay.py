@@ -24,11 +24,11 @@ from avoidd.mapping.snapshot import MapSnapshot
 from avoidd.mavlink.timesync import TimeSync
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.sensing.frame import FrameError
 from avoidd.sensing.recording import RecordingError, read_tlog
 from avoidd.sensing.replay_source import ReplaySource
 from avoidd.sensing.source import SourceStats
+from avoidd.settings_from_config import filter_settings, map_settings, mount
 
 __all__ = ["ReplayResult", "main", "plot_map", "replay_recording"]
 

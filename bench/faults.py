@@ -58,9 +58,9 @@ from avoidd.geo import GeoPoint  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mavlink.mission_items import MissionItem  # noqa: E402
 from avoidd.planning.compute import make_meter  # noqa: E402
-from avoidd.planning.from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.planning.service import InlinePlanning  # noqa: E402
 from avoidd.safety.health import Action  # noqa: E402
+from avoidd.settings_from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.sim.assessment import clearance  # noqa: E402
 from avoidd.sim.harness import Pipe  # noqa: E402
 from avoidd.sim.in_memory import Flight, FlightError, make_flight  # noqa: E402

@@ -182,9 +182,9 @@ async def _loopback(signing: bool, attacker_first: bool, tmp: Path) -> tuple[int
         key_file.write_text(KEY.hex())
         key_file.chmod(0o600)
         link_cfg = dataclasses.replace(link_cfg, signing_key_file=str(key_file))
-        autopilot.enable_signing(KEY, 0, _now_ticks())
+        autopilot.enable_signing(KEY, 0, _now_ticks(), accept_unsigned=False)
         wrong = Codec(1, 1)
-        wrong.enable_signing(bytes(32), 0, _now_ticks())
+        wrong.enable_signing(bytes(32), 0, _now_ticks(), accept_unsigned=False)
         spoofers.append(wrong)
     config = dataclasses.replace(
         config, link=link_cfg, camera=dataclasses.replace(config.camera, source="none"),

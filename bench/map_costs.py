@@ -18,6 +18,7 @@ import octomap
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 sys.path[:0] = [str(TESTS), str(TESTS / "mapping")]
+import shipped_settings  # noqa: E402
 from fcl_map import FclBoxChecker, fcl_box_collides, fcl_octree  # noqa: E402
 from map_scenes import FLOOR, Box, frame, walking_person, wall_x  # noqa: E402
 
@@ -68,7 +69,7 @@ def snapshot_costs(m: LocalMap, label: str, key: str) -> None:
 
 
 def hover_person() -> LocalMap:
-    m = LocalMap(center_world=np.array([0.0, 0.0, -1.0]))
+    m = LocalMap(shipped_settings.local_map(), center_world=np.array([0.0, 0.0, -1.0]))
     o = np.array([0.0, 0.0, -1.0])
     ins, pts = [], []
     for i in range(300):
@@ -84,7 +85,7 @@ def hover_person() -> LocalMap:
 
 
 def flight(step_m: float, dist_m: float) -> LocalMap:
-    m = LocalMap(center_world=np.array([0.0, 0.0, -1.5]))
+    m = LocalMap(shipped_settings.local_map(), center_world=np.array([0.0, 0.0, -1.5]))
     ins, rec, leaves = [], [], []
     for i, x in enumerate(np.arange(0.0, dist_m, step_m)):
         pos = np.array([x, 0.0, -1.5])

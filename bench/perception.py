@@ -36,8 +36,8 @@ from avoidd.config import default_config  # noqa: E402
 from avoidd.geometry import Pose  # noqa: E402
 from avoidd.perception.pipeline import PerceptionPipeline  # noqa: E402
 from avoidd.perception.pose_ring import PoseSample  # noqa: E402
-from avoidd.perception.settings import filter_settings, map_settings, mount  # noqa: E402
 from avoidd.sensing.frame import DepthFrame, Intrinsics  # noqa: E402
+from avoidd.settings_from_config import filter_settings, map_settings, mount  # noqa: E402
 from avoidd.sim.depth_camera import CameraModel, render  # noqa: E402
 from avoidd.sim.world import load_world  # noqa: E402
 
@@ -79,7 +79,7 @@ def main() -> None:
                       model.depth_scale_m)
     config = default_config()
     pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
-                                  mount(config.camera))
+                                  mount(config.camera), config.perception.pose_tolerance_s)
     frames = int(args.seconds * FPS)
     busy_until = 0.0
     waiting: DepthFrame | None = None

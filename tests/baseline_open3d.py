@@ -12,6 +12,7 @@ import time
 from typing import Any
 
 import numpy as np
+import shipped_settings
 from synthetic_depth import D435_640, default_scene, noisy_depth, spurious_fraction
 
 from avoidd.geometry import Pose, camera_mount
@@ -42,7 +43,7 @@ def compare_on_synthetic(seed: int = 0, repeats: int = 20,
 
     Spurious = share of output points more than 0.3 m from every true surface.
     """
-    settings = settings or FilterSettings()
+    settings = settings or shipped_settings.filters()
     depth = noisy_depth(D435_640, seed=seed)
     frame = DepthFrame.checked(depth, D435_640, 0.0, 0)
     body = Pose.from_euler((0.0, 0.0, -3.0), 0.0, 0.0, 0.0)  # 3 m up: no ground filtering

@@ -476,7 +476,7 @@ def test_guidance_target_is_one_of_two_and_its_gain_is_bounded() -> None:
 
 
 def test_the_sequencer_gets_the_guidance_target() -> None:
-    from avoidd.companion import sequencer_settings
+    from avoidd.settings_from_config import sequencer_settings
 
     config = config_from_mapping({"guidance": {"target": "velocity", "velocity_gain": 0.5}})
     settings = sequencer_settings(config)

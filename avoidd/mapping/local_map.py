@@ -55,9 +55,8 @@ class LocalMap:
     must treat it as not free.
     """
 
-    def __init__(self, settings: MapSettings | None = None,
-                 center_world: np.ndarray | None = None) -> None:
-        self.settings = settings or MapSettings()
+    def __init__(self, settings: MapSettings, center_world: np.ndarray | None = None) -> None:
+        self.settings = settings
         s = self.settings
         self._tree = octomap.OcTree(s.resolution_m)
         self._tree.setProbHit(s.prob_hit)

@@ -78,8 +78,8 @@ class Codec:
     def signing(self) -> bool:
         return self.mav.signing.secret_key is not None
 
-    def enable_signing(self, key: bytes, link_id: int, timestamp: int,
-                       accept_unsigned: bool = False) -> None:
+    def enable_signing(self, key: bytes, link_id: int, timestamp: int, *,
+                       accept_unsigned: bool) -> None:
         """Sign every frame sent from now on with `key`, starting at `timestamp` (10 us ticks
         since 2015), and drop received frames not signed with it unless `accept_unsigned`."""
         signing = self.mav.signing

@@ -100,22 +100,23 @@ Event = LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone 
 
 @dataclass(frozen=True)
 class SessionSettings:
-    """What the session needs from the config (see avoidd.config for meaning and ranges)."""
+    """What the session needs from the config (see avoidd.config for meaning, defaults and
+    ranges; avoidd.settings_from_config builds it)."""
 
-    system_id: int = 0
-    component_id: int = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
-    autopilot_system_id: int = 0
-    autopilot_component_id: int = 1
-    heartbeat_timeout_s: float = 2.0
-    pose_rate_hz: float = 30.0
-    attitude_rate_hz: float = 30.0
-    command_timeout_s: float = 1.0
-    command_retries: int = 3
-    mission_refresh_s: float = 5.0
-    mission_item_timeout_s: float = 0.5
-    mission_item_retries: int = 5
-    gcs_system_ids: tuple[int, ...] = (255,)
-    signing: SigningSettings | None = None
+    system_id: int
+    component_id: int
+    autopilot_system_id: int
+    autopilot_component_id: int
+    heartbeat_timeout_s: float
+    pose_rate_hz: float
+    attitude_rate_hz: float
+    command_timeout_s: float
+    command_retries: int
+    mission_refresh_s: float
+    mission_item_timeout_s: float
+    mission_item_retries: int
+    gcs_system_ids: tuple[int, ...]
+    signing: SigningSettings | None  # None: no signing
 
 
 def _plan_of(items: tuple[MissionItem, ...]) -> tuple[tuple, ...]:
@@ -137,7 +138,8 @@ class CompanionSession:
         self.codec = Codec(settings.system_id or 1, settings.component_id)
         if settings.signing is not None:
             sg = settings.signing
-            self.codec.enable_signing(sg.key, sg.link_id, sg.start_timestamp, sg.accept_unsigned)
+            self.codec.enable_signing(sg.key, sg.link_id, sg.start_timestamp,
+                                     accept_unsigned=sg.accept_unsigned)
         self.state = VehicleState()
         self.timesync = TimeSync()
         self.commands = CommandTracker(settings.command_timeout_s, settings.command_retries)

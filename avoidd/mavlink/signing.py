@@ -49,7 +49,7 @@ class SigningSettings:
     """
 
     key: bytes = field(repr=False)
-    accept_unsigned: bool = False
+    accept_unsigned: bool
     link_id: int = 0
     start_timestamp: int = 0
 

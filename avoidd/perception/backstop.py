@@ -21,21 +21,12 @@ from avoidd.geometry import Pose, euler_from_rotation
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.obstacle_distance import SectorSettings, obstacle_sectors
 from avoidd.sensing.pose_history import PoseHistory
+from avoidd.settings_from_config import sector_settings
 
 if TYPE_CHECKING:
     from avoidd.mavlink.codec import MAVLinkMessage
 
 _NEWEST_POSE_S = 0.2  # a pose this much older than the frame still levels it
-
-
-def sector_settings(config: Config) -> SectorSettings:
-    p, b = config.perception, config.backstop
-    return SectorSettings(
-        band_half_height_m=b.band_half_height_m, min_depth_m=p.min_depth_m,
-        max_range_m=b.max_range_m,
-        airframe_box_m=(p.airframe_half_x_m, p.airframe_half_y_m, p.airframe_half_z_m),
-        ground_clearance_m=p.ground_clearance_m,
-    ).validate()
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,14 +64,6 @@ class SectorStream:
         self._last_frame_s: float | None = None
         self._due_s: float | None = None
 
-    @classmethod
-    def from_config(cls, config: Config, mount: Pose) -> SectorStream | None:
-        """None when the config turns the backstop off."""
-        if not config.backstop.obstacle_distance:
-            return None
-        return cls(sector_settings(config), mount, config.backstop.rate_hz,
-                   config.perception.pose_tolerance_s)
-
     def offer(self, frame: DepthFrame, poses: PoseHistory) -> ObstacleSectors | None:
         """Sectors of `frame` when one is due, else None; also kept as `latest`."""
         t = frame.t_s
@@ -113,3 +96,11 @@ class SectorStream:
         if pose is None and newest is not None and 0.0 <= t_s - newest <= _NEWEST_POSE_S:
             pose = poses.at(newest, self.pose_tolerance_s)
         return pose
+
+
+def sector_stream(config: Config, camera_mount: Pose) -> SectorStream | None:
+    """The backstop's sectors from the frames; None when the config turns it off."""
+    if not config.backstop.obstacle_distance:
+        return None
+    return SectorStream(sector_settings(config), camera_mount, config.backstop.rate_hz,
+                        config.perception.pose_tolerance_s)

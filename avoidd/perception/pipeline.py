@@ -51,7 +51,7 @@ class FrameOutcome:
 
 class PerceptionPipeline:
     def __init__(self, filters: FilterSettings, map_settings: MapSettings, mount: Pose,
-                 pose_tolerance_s: float = 0.05, keep_timings: bool = False) -> None:
+                 pose_tolerance_s: float, keep_timings: bool = False) -> None:
         self.filters = filters.validate()
         self.mount = mount  # camera -> body
         self.pose_tolerance_s = pose_tolerance_s

@@ -8,13 +8,13 @@ from pathlib import Path
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.perception.pose_ring import PoseRing
-from avoidd.perception.settings import intrinsics
 from avoidd.sensing.frame import FrameError
 from avoidd.sensing.recording import FRAMES_INDEX
 from avoidd.sensing.replay_source import PngFolderSource, ReplaySource
 from avoidd.sensing.sim_source import SimDepthSource
 from avoidd.sensing.source import DepthSource
 from avoidd.sensing.v4l2_source import V4l2DepthSource
+from avoidd.settings_from_config import intrinsics
 
 
 def make_source(config: Config, ring: PoseRing, clock: Clock) -> DepthSource | None:

@@ -29,15 +29,19 @@ from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.log_setup import setup_logging
 from avoidd.mapping.snapshot import MapExport, MapSnapshot
-from avoidd.perception.backstop import ObstacleSectors, SectorStream
+from avoidd.perception.backstop import ObstacleSectors, sector_stream
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseRing
-from avoidd.perception.settings import filter_settings, map_settings, mount
 from avoidd.perception.sources import make_source
-from avoidd.planning.from_config import map_report_rate_hz
 from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.recording import FrameWriter, RecordingError
+from avoidd.settings_from_config import (
+    filter_settings,
+    map_report_rate_hz,
+    map_settings,
+    mount,
+)
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +85,7 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     period = 1.0 / map_report_rate_hz(config)
     next_report = clock.now()
     pending = PendingFrames(pipeline, config.perception.pose_wait_s)
-    backstop = SectorStream.from_config(config, pipeline.mount) if sectors is not None else None
+    backstop = sector_stream(config, pipeline.mount) if sectors is not None else None
     recorder = _open_recorder(record_dir) if source is not None else None
     freeze = FrameFreezeDetector()
     frame_t_s: float | None = None

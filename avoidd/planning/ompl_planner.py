@@ -94,8 +94,8 @@ def _ned(p: Sequence[float]) -> NED:
 class OmplPlanner:
     """The Planner protocol on OMPL (see the module docstring)."""
 
-    def __init__(self, settings: PlannerSettings | None = None) -> None:
-        self.settings = settings or PlannerSettings()
+    def __init__(self, settings: PlannerSettings) -> None:
+        self.settings = settings
         if self.settings.planner not in OMPL_PLANNERS:
             raise ValueError(f"not an OMPL planner: {self.settings.planner!r}; "
                              f"known: {', '.join(OMPL_PLANNERS)}")

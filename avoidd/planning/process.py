@@ -17,32 +17,32 @@ import math
 import multiprocessing as mp
 import os
 import queue
+from collections.abc import Callable
 from typing import Any
 
 from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
-from avoidd.config import Config
 from avoidd.geometry import NED
 from avoidd.log_setup import setup_logging
 from avoidd.mapping.snapshot import MapExport
-from avoidd.planning.replanner import Update
+from avoidd.planning.replanner import Replanner, Update
 
 log = logging.getLogger(__name__)
 
 _WAIT_S = 0.01
 
 
-def planner_main(config: Config, maps: mp.Queue, inbox: mp.Queue, outbox: mp.Queue, stop,
-                 clock: Clock, log_level: str = "INFO", alive=None) -> None:
+def planner_main(make_replanner: Callable[[], Replanner], maps: mp.Queue, inbox: mp.Queue,
+                 outbox: mp.Queue, stop, clock: Clock, log_level: str = "INFO",
+                 alive=None) -> None:
     """The process's loop; `alive` (a shared double) gets the clock's time every turn, so a
     planner stuck in a solve or gone shows as silent to the daemon's health check."""
     die_with_parent()
     setup_logging(log_level, "planner")
-    from avoidd.planning.from_config import make_replanner
     from avoidd.planning.ompl_log import route_ompl_log
 
     route_ompl_log()
-    replanner = make_replanner(config)
+    replanner = make_replanner()
     replanner.interrupt = lambda: not maps.empty()
     parent = os.getppid()
     try:
@@ -87,9 +87,12 @@ def _drain(maps: mp.Queue, inbox: mp.Queue, replanner: Any, wait: bool = True) -
 class PlannerProcess:
     """The daemon's PlanningPort: sends to the planner process, never blocks."""
 
-    def __init__(self, config: Config, clock: Clock, log_level: str = "INFO") -> None:
+    def __init__(self, make_replanner: Callable[[], Replanner], clock: Clock,
+                 log_level: str = "INFO") -> None:
+        """`make_replanner` runs in the child (it imports OMPL there), so it must pickle:
+        e.g. functools.partial(settings_from_config.make_replanner, config)."""
         self._ctx = mp.get_context("spawn")
-        self._args = (config, clock, log_level)
+        self._args = (make_replanner, clock, log_level)
         self._heard = self._ctx.Value("d", -math.inf, lock=False)
         self._maps: mp.Queue = self._ctx.Queue(maxsize=8)
         self._inbox: mp.Queue = self._ctx.Queue(maxsize=64)
@@ -98,9 +101,9 @@ class PlannerProcess:
         self._proc = self._process()
 
     def _process(self) -> mp.Process:
-        config, clock, log_level = self._args
+        make_replanner, clock, log_level = self._args
         return self._ctx.Process(target=planner_main, name="avoidd-planner", daemon=True,
-                                 args=(config, self._maps, self._inbox, self._outbox,
+                                 args=(make_replanner, self._maps, self._inbox, self._outbox,
                                        self._stop, clock, log_level, self._heard))
 
     def start(self) -> None:

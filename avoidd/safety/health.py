@@ -31,7 +31,6 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
-from avoidd.config import Config
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.session import STATUSTEXT_PREFIX
 
@@ -44,13 +43,9 @@ __all__ = [
     "Problem",
     "Reason",
     "assess",
-    "camera_expected",
-    "health_limits",
-    "planner_expected",
 ]
 
 LINE_LEN = 50 - len(STATUSTEXT_PREFIX)  # STATUSTEXT.text is char[50], prefix included
-HOLD_KINDS = ("position", "brake")
 
 
 class Action(Enum):
@@ -149,24 +144,14 @@ class HealthInputs:
 class HealthLimits:
     """How old each input may get before it counts as lost; exactly at the limit is fine."""
 
-    camera_timeout_s: float = 0.3
-    camera_frozen_s: float = 0.3  # 0 = never call the camera frozen
-    pose_timeout_s: float = 0.5
-    map_timeout_s: float = 1.0
-    planner_timeout_s: float = 2.0
-    link_timeout_s: float = 2.0
-    pose_settle_s: float = 1.0  # hold this long after a pose jump, while the map rebuilds
-    hold_kind: str = "position"  # position: zero-velocity target in GUIDED; brake: BRAKE mode
-
-    def __post_init__(self) -> None:
-        for name in ("camera_timeout_s", "pose_timeout_s", "map_timeout_s",
-                     "planner_timeout_s", "link_timeout_s", "pose_settle_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if not self.camera_frozen_s >= 0:
-            raise ValueError(f"camera_frozen_s must be >= 0, got {self.camera_frozen_s!r}")
-        if self.hold_kind not in HOLD_KINDS:
-            raise ValueError(f"hold_kind must be one of {HOLD_KINDS}, got {self.hold_kind!r}")
+    camera_timeout_s: float
+    camera_frozen_s: float  # 0 = never call the camera frozen
+    pose_timeout_s: float
+    map_timeout_s: float
+    planner_timeout_s: float
+    link_timeout_s: float
+    pose_settle_s: float  # hold this long after a pose jump, while the map rebuilds
+    hold_kind: str  # position: zero-velocity target in GUIDED; brake: BRAKE mode
 
 
 @dataclass(frozen=True)
@@ -289,23 +274,3 @@ class HealthMonitor:
         if not reasons:
             return None if first else "healthy again"
         return health.statustext
-
-
-def camera_expected(config: Config) -> bool:
-    """Camera and map checks apply only when frames come and a planner reads the map."""
-    return config.camera.source != "none" and config.planning.planner != "straight_line"
-
-
-def planner_expected(config: Config) -> bool:
-    """Only the OMPL planners run as a planner process; straight_line plans inline."""
-    return config.planning.planner != "straight_line"
-
-
-def health_limits(config: Config) -> HealthLimits:
-    """The `safety` section, with the link timeout the MAVLink session already uses."""
-    s = config.safety
-    return HealthLimits(camera_timeout_s=s.camera_timeout_s, camera_frozen_s=s.camera_frozen_s,
-                        pose_timeout_s=s.pose_timeout_s, map_timeout_s=s.map_timeout_s,
-                        planner_timeout_s=s.planner_timeout_s,
-                        link_timeout_s=config.link.heartbeat_timeout_s,
-                        pose_settle_s=s.pose_settle_s, hold_kind=s.hold_kind)

@@ -49,31 +49,35 @@ _KEY_MASK = (1 << _KEY_BITS) - 1
 
 @dataclass(frozen=True)
 class FilterSettings:
-    min_depth_m: float = 0.3
-    max_depth_m: float = 5.0
-    median_ksize: int = 5  # 0 (off), 3 or 5: OpenCV's uint16 median supports only 3 and 5
-    flying_pixel_m: float = 0.1  # per metre of depth; 0 turns the mask off
-    decimation: int = 2  # 1, 2 or 4
-    voxel_m: float = 0.1  # the map's resolution, so the centres land on its voxels
-    min_points_per_voxel: int = 2
-    airframe_box_m: tuple[float, float, float] = (0.35, 0.35, 0.2)  # half extents, body FRD
-    ground_clearance_m: float = 0.15  # drop points with down >= -this ...
-    ground_near_m: float = 1.0  # ... while the vehicle is within this height of the ground
-    # Readings beyond max_depth_m (range from the camera) and up to this depth are no
-    # obstacles, but they prove the space in front of them empty: they only carve free space.
-    # Without them, open space beyond the obstacle range would stay unknown forever.
-    free_space_depth_m: float = 10.0
-    # Those free-space rays are cut to this length and then kept one per voxel of their end:
-    # rays through the same end voxel carve the same line, so this thins them evenly by
-    # angle, and every voxel nearer than this is still crossed. It must exceed the map's
-    # max_range_m, so the cut ends carve space and mark nothing occupied.
-    carve_radius_m: float = 5.1
+    """The `perception` section's filters (config.yaml declares their defaults; built by
+    avoidd.settings_from_config), and the few constants of the method below them."""
+
+    min_depth_m: float
+    max_depth_m: float
+    median_ksize: int  # 0 (off), 3 or 5: OpenCV's uint16 median supports only 3 and 5
+    flying_pixel_m: float  # per metre of depth; 0 turns the mask off
+    decimation: int  # 1, 2 or 4
+    voxel_m: float  # the map's resolution, so the centres land on its voxels
+    min_points_per_voxel: int
+    airframe_box_m: tuple[float, float, float]  # half extents, body FRD
+    ground_clearance_m: float  # drop points with down >= -this, near the ground
+    # Those free-space rays (see free_space_depth_m) are cut to this length and then kept
+    # one per voxel of their end: rays through the same end voxel carve the same line, so
+    # this thins them evenly by angle, and every voxel nearer than this is still crossed. It
+    # must exceed the map's max_range_m, so the cut ends carve space and mark nothing
+    # occupied.
+    carve_radius_m: float
     # Pixels with no depth at all, in patches of at least `no_return_patch_px` square (after
     # decimation): open space beyond the camera's reach, mostly sky. They prove the first
     # `no_return_free_m` along them empty; without this, the space at the vehicle's own
     # altitude ahead is never seen in open country (rays that hit the floor pass below it).
     # A black or textureless surface can give no depth too: 0 turns this off.
-    no_return_free_m: float = 3.5
+    no_return_free_m: float
+    ground_near_m: float = 1.0  # near the ground: the vehicle within this height of it
+    # Readings beyond max_depth_m (range from the camera) and up to this depth are no
+    # obstacles, but they prove the space in front of them empty: they only carve free space.
+    # Without them, open space beyond the obstacle range would stay unknown forever.
+    free_space_depth_m: float = 10.0
     no_return_patch_px: int = 7
 
     def validate(self) -> FilterSettings:

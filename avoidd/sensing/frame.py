@@ -47,7 +47,7 @@ class Intrinsics:
     fy: float
     cx: float
     cy: float
-    depth_scale_m: float = 0.001
+    depth_scale_m: float  # metres per depth unit (RealSense Z16: 0.001)
 
     def validate(self) -> Intrinsics:
         """Raise FrameError naming the first unusable field; returns self for chaining."""

@@ -35,12 +35,15 @@ _KEY_SHIFT = 16  # sort keys: sector << 16 | range_cm; ranges are capped below 2
 
 @dataclass(frozen=True)
 class SectorSettings:
-    band_half_height_m: float = 0.5  # level-frame height band around the body origin
-    min_depth_m: float = 0.3  # the sensor's nearest trustworthy depth (optical axis)
-    max_range_m: float = 5.0  # horizontal; further points are no obstacle
+    """From the `backstop` and `perception` sections (built by avoidd.settings_from_config),
+    and two constants of the method."""
+
+    band_half_height_m: float  # level-frame height band around the body origin
+    min_depth_m: float  # the sensor's nearest trustworthy depth (optical axis)
+    max_range_m: float  # horizontal; further points are no obstacle
+    airframe_box_m: tuple[float, float, float]  # half extents, body
+    ground_clearance_m: float  # with the height known, points this near the ground drop
     decimation: int = 4  # nearest depth per n x n block
-    airframe_box_m: tuple[float, float, float] = (0.35, 0.35, 0.2)  # half extents, body
-    ground_clearance_m: float = 0.15  # with the height known, points this near the ground drop
     min_points: int = 3  # a sector's range is its min_points-th nearest point
 
     def validate(self) -> SectorSettings:

@@ -79,8 +79,8 @@ class _Mismatch(SourceUnavailable):
 class V4l2DepthSource(ReconnectingSource):
     """Blocking Z16 reader that reopens the device, with backoff, whenever a read fails."""
 
-    def __init__(self, device: str | int, intrinsics: Intrinsics, fps: int = 30,
-                 latency_s: float = 0.0, *, buffer_count: int | None = None,
+    def __init__(self, device: str | int, intrinsics: Intrinsics, fps: int,
+                 latency_s: float, *, buffer_count: int | None = None,
                  capture_factory: Callable[[str | int], Capture] = open_v4l2_capture,
                  clock: Clock = time.monotonic, sleep: Sleep = time.sleep,
                  backoff: Backoff | None = None) -> None:

@@ -25,10 +25,9 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.mission.wpl import WplError, read_wpl
-from avoidd.perception.settings import mount
 from avoidd.perception.worker import PerceptionReport
-from avoidd.planning.from_config import airframe_half_m
 from avoidd.resources import data_path
+from avoidd.settings_from_config import airframe_half_m, mount
 from avoidd.sim.assessment import clearance
 from avoidd.sim.camera_task import CameraSetup
 from avoidd.sim.depth_camera import CameraModel

@@ -41,7 +41,8 @@ class GroundStation:
         self.target_component = target_component
         self._codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
         if signing_key is not None:
-            self._codec.enable_signing(signing_key, link_id=0, timestamp=0)
+            self._codec.enable_signing(signing_key, link_id=0, timestamp=0,
+                                       accept_unsigned=False)
         self._out: list[bytes] = []
         self._next_heartbeat = now
 

@@ -13,8 +13,8 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.sequencer import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
-from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning
+from avoidd.settings_from_config import make_replanner
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.harness import Harness, Pipe
 from avoidd.sim.onboard import OnboardPerception

@@ -12,14 +12,18 @@ from dataclasses import dataclass, field
 
 from avoidd.config import Config
 from avoidd.geometry import Pose
-from avoidd.perception.backstop import ObstacleSectors, SectorStream
+from avoidd.perception.backstop import ObstacleSectors, sector_stream
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.perception.settings import filter_settings, map_settings, mount
-from avoidd.planning.from_config import map_report_rate_hz
 from avoidd.planning.service import InlinePlanning
 from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame, Intrinsics
+from avoidd.settings_from_config import (
+    filter_settings,
+    map_report_rate_hz,
+    map_settings,
+    mount,
+)
 from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
 from avoidd.sim.vehicle import SimVehicle
@@ -69,7 +73,7 @@ class OnboardPerception:
                                            self.mount, config.perception.pose_tolerance_s)
         self.poses = PipelinePoses(self.pipeline)
         self.pending = PendingFrames(self.pipeline, config.perception.pose_wait_s)
-        self.backstop = SectorStream.from_config(config, self.mount)
+        self.backstop = sector_stream(config, self.mount)
         self.sectors: ObstacleSectors | None = None
         self._polled: ObstacleSectors | None = None
         self.rng = self.model.rng()

@@ -25,7 +25,7 @@ from avoidd.config import Config, default_config
 from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
 from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
-from avoidd.planning.from_config import airframe_half_m
+from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import clearance, track_length_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world

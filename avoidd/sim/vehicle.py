@@ -65,7 +65,8 @@ class SimVehicle:
         if self.options.signing_key is not None:
             # Like an ArduPilot without GPS time: the timestamp starts low and catches up
             # with the first signed frame received (link id = channel, as ArduPilot's).
-            codec.enable_signing(self.options.signing_key, link_id=channel % 256, timestamp=0)
+            codec.enable_signing(self.options.signing_key, link_id=channel % 256, timestamp=0,
+                                 accept_unsigned=False)
         self._channels[channel] = _Channel(
             codec, StreamSchedule(self._ap.t_s, self._telemetry.message_ids), bytearray())
         return channel

@@ -15,7 +15,7 @@ from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.setpoints import MASK_VELOCITY_YAW, Setpoint
-from avoidd.planning.from_config import airframe_half_m
+from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
 from avoidd.sim.in_memory import FlightError, make_flight
 from avoidd.sim.scenario import scenario_config

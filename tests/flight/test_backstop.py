@@ -14,7 +14,7 @@ from avoidd.config import default_config
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.mission_items import MissionItem
-from avoidd.planning.from_config import airframe_half_m
+from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
 from avoidd.sim.in_memory import Flight, make_flight
 from avoidd.sim.options import SimOptions

@@ -15,8 +15,8 @@ from test_avoidance_events import _items, _world
 
 from avoidd.config import default_config
 from avoidd.mavlink.copter import CopterMode
-from avoidd.planning.from_config import airframe_half_m
 from avoidd.safety.health import Action
+from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import clearance
 from avoidd.sim.guided import Submode
 from avoidd.sim.harness import Pipe

@@ -14,8 +14,8 @@ import numpy as np
 
 from avoidd.config import default_config
 from avoidd.mavlink.codec import Codec, mavlink
-from avoidd.planning.from_config import make_replanner
 from avoidd.planning.service import InlinePlanning
+from avoidd.settings_from_config import make_replanner
 from avoidd.sim.estimator import PositionEstimator
 from avoidd.sim.harness import Pipe
 

@@ -10,7 +10,7 @@ import math
 from test_avoidance_events import _items, _world
 
 from avoidd.config import default_config
-from avoidd.planning.from_config import airframe_half_m
+from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import clearance
 from avoidd.sim.harness import Pipe
 from avoidd.sim.in_memory import make_flight

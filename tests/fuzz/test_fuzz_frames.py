@@ -6,9 +6,11 @@ an all-zero or all-beyond-range frame marks nothing occupied."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import shipped_settings
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -17,10 +19,10 @@ from avoidd.config import default_config
 from avoidd.geometry import camera_mount
 from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.perception.settings import filter_settings, map_settings
 from avoidd.sensing.filters import FilterSettings
 from avoidd.sensing.frame import MIN_SIDE_PX, DepthFrame, FrameError, Intrinsics
 from avoidd.sensing.v4l2_source import decode_z16
+from avoidd.settings_from_config import filter_settings, map_settings
 
 FAST = settings(max_examples=150, deadline=None)
 SLOW = settings(max_examples=60, deadline=None)
@@ -134,7 +136,7 @@ def test_bad_intrinsics_are_an_error_naming_the_field(intr: Intrinsics,
                  st.booleans()),
        st.one_of(st.integers(-5, 5), st.floats(), st.none(), st.booleans()))
 def test_bad_stamp_or_seq_is_an_error_naming_it(t_s: object, seq: object) -> None:
-    intr = Intrinsics(32, 24, 30.0, 30.0, 16.0, 12.0)
+    intr = Intrinsics(32, 24, 30.0, 30.0, 16.0, 12.0, 0.001)
     depth = np.zeros((24, 32), np.uint16)
     good_t = isinstance(t_s, float) and math.isfinite(t_s)
     good_seq = isinstance(seq, int) and not isinstance(seq, bool) and seq >= 0
@@ -162,7 +164,7 @@ def test_v4l2_buffers_decode_or_name_the_size(data: st.DataObject) -> None:
         assert "Z16 frame" in str(err)
         return
     assert depth.shape == (h, w) and depth.dtype == np.uint16 and depth.flags.c_contiguous
-    intr = Intrinsics(w, h, 30.0, 30.0, w / 2, h / 2)
+    intr = Intrinsics(w, h, 30.0, 30.0, w / 2, h / 2, 0.001)
     DepthFrame.checked(depth, intr, 0.0, 0)
 
 
@@ -174,14 +176,14 @@ POSITION = (0.0, 0.0, -2.0)  # hovering 2 m up: the take-off ground filter is of
 
 def pipeline(filters: FilterSettings | None = None) -> PerceptionPipeline:
     p = PerceptionPipeline(filters or filter_settings(CONFIG), map_settings(CONFIG),
-                           camera_mount((0.1, 0.0, 0.0)))
+                           camera_mount((0.1, 0.0, 0.0)), CONFIG.perception.pose_tolerance_s)
     for t_s in np.arange(0.9, 1.11, 0.02):
         p.add_pose(PoseSample(float(t_s), POSITION, 0.0, 0.0, 0.0))
     return p
 
 
 FILTERS = st.builds(
-    lambda median, decimation, flying: FilterSettings(
+    lambda median, decimation, flying: shipped_settings.filters(
         **(filter_settings(CONFIG).__dict__
            | {"median_ksize": median, "decimation": decimation, "flying_pixel_m": flying})),
     st.sampled_from([0, 3, 5]), st.sampled_from([1, 2, 4]), st.sampled_from([0.0, 0.1]))
@@ -266,12 +268,12 @@ def test_no_depth_patch_in_a_frame_not_a_multiple_of_the_decimation(
     """The no-return mask was cut with [::k] to ceil(n / k) pixels while the ray table had
     floor(n / k): IndexError deep in numpy for any all-black patch in such a frame."""
     w, h = size
-    filters = FilterSettings(**(filter_settings(CONFIG).__dict__ | {"decimation": decimation}))
+    filters = replace(filter_settings(CONFIG), decimation=decimation)
     p = pipeline(filters)
     depth = np.full((h, w), 2000, np.uint16)
     depth[:, : 3 * w // 4] = 0  # most of the image sees nothing (sky)
     outcome = p.process(DepthFrame.checked(depth, Intrinsics(w, h, 300.0, 300.0, w / 2,
-                                                             h / 2), 1.0, 0))
+                                                             h / 2, 0.001), 1.0, 0))
     assert outcome.status == "inserted"
     assert len(p.last_result.no_return_world)
 
@@ -281,13 +283,13 @@ def test_frames_too_small_for_the_filters_are_refused(size: tuple[int, int]) -> 
     """A 1x1 frame crashed inside OpenCV (taken for a scalar), 3x1 in its erode."""
     w, h = size
     with pytest.raises(FrameError, match="intrinsics.(width|height) must be an integer >= 16"):
-        DepthFrame.checked(np.zeros((h, w), np.uint16), Intrinsics(w, h, 10.0, 10.0, 0.5, 0.5),
-                           0.0, 0)
+        DepthFrame.checked(np.zeros((h, w), np.uint16),
+                           Intrinsics(w, h, 10.0, 10.0, 0.5, 0.5, 0.001), 0.0, 0)
 
 
 def test_unchecked_float_frame_is_counted_not_raised() -> None:
     p = pipeline()
-    intr = Intrinsics(32, 24, 30.0, 30.0, 16.0, 12.0)
+    intr = Intrinsics(32, 24, 30.0, 30.0, 16.0, 12.0, 0.001)
     outcome = p.process(DepthFrame(np.ones((24, 32), np.float32), intr, 1.0, 0))
     assert outcome.status == "invalid"
     assert p.stats.dropped_invalid == 1 and "uint16" in p.stats.last_invalid

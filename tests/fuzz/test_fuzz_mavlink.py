@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import struct
 
+import shipped_settings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from avoidd.mavlink.codec import Codec, mavlink
-from avoidd.mavlink.session import CompanionSession, SessionSettings
+from avoidd.mavlink.session import CompanionSession
 from avoidd.mavlink.signing import SigningSettings
 
 KEY = bytes(range(1, 33))
@@ -71,12 +72,12 @@ def _tail(codec: Codec) -> list[bytes]:
 
 def _session(signing: bool, accept_unsigned: bool = False) -> CompanionSession:
     sg = SigningSettings(KEY, accept_unsigned, start_timestamp=START_TS) if signing else None
-    return CompanionSession(SessionSettings(autopilot_system_id=1, signing=sg), now=0.0)
+    return CompanionSession(shipped_settings.session(autopilot_system_id=1, signing=sg), now=0.0)
 
 
 def _signed(system_id: int, component_id: int, key: bytes = KEY, link_id: int = 0) -> Codec:
     codec = Codec(system_id, component_id)
-    codec.enable_signing(key, link_id=link_id, timestamp=START_TS)
+    codec.enable_signing(key, link_id=link_id, timestamp=START_TS, accept_unsigned=False)
     return codec
 
 

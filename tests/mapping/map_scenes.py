@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shipped_settings
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,7 @@ def crossing_map(sensor):
     """A LocalMap after the whole crossing scene, seen from `sensor`."""
     from avoidd.mapping.local_map import LocalMap
 
-    m = LocalMap(center_world=sensor)
+    m = LocalMap(shipped_settings.local_map(), center_world=sensor)
     for pts, pos, t in crossing_frames(sensor):
         m.insert(pts, pos, t)
     return m

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import shipped_settings
 from map_scenes import Box, frame, walking_person, wall_x
 
 from avoidd.mapping.local_map import LocalMap
@@ -45,7 +46,7 @@ def overlaps(p: np.ndarray, box: Box) -> np.ndarray:
 @pytest.fixture(scope="module")
 def walk():
     """Run the walk once; record, per frame, what the checks need."""
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     corridor = grid((1.5, -4.0, -2.5), (3.9, 4.0, -0.2))
     corridor = corridor[in_view(corridor)]
     wall = grid((4.0, -4.0, -2.5), (4.1, 4.0, -0.2))
@@ -93,7 +94,7 @@ def test_clear_time_follows_the_frame_rate(walk):
 
 def test_out_of_view_voxels_are_not_forgotten():
     """Turn away from a mapped wall for 2 s: its voxels stay, though nothing hits them."""
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     for i in range(10):
         m.insert(frame(SENSOR, [WALL]), SENSOR, i / RATE_HZ)
     wall = grid((4.0, -2.0, -2.0), (4.1, 2.0, -0.2))
@@ -113,7 +114,7 @@ def test_live_write_binary_would_freeze_a_moved_obstacle():
     frames (5 Hz at 30 Hz) the live tree is reset before it gets them, and never clears.
     """
     def clears(snapshot_live: bool) -> bool:
-        m = LocalMap(center_world=SENSOR)
+        m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
         person = Box.around((2.5, 0.0, -1.0), (0.5, 0.5, 1.8))
         for i in range(15):
             m.insert(frame(SENSOR, [WALL, FLOOR, person]), SENSOR, i / RATE_HZ)

@@ -6,12 +6,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import shipped_settings
 from map_scenes import Box, frame, wall_x
 
 from avoidd.mapping.keys import box_voxel_centres
 from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.occupancy import Occupancy
-from avoidd.mapping.settings import MapSettings
 
 SENSOR = np.array([0.0, 0.0, -1.0])
 FLOOR = Box(np.array([-10.0, -10.0, 0.03]), np.array([10.0, 10.0, 0.2]))
@@ -20,7 +20,7 @@ DRONE = np.array([0.25, 0.25, 0.1])
 
 @pytest.fixture(scope="module")
 def m() -> LocalMap:
-    lm = LocalMap(center_world=SENSOR)
+    lm = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     for i in range(5):
         lm.insert(frame(SENSOR, [wall_x(3.03), FLOOR]), SENSOR, i / 30)
     return lm
@@ -81,7 +81,7 @@ def test_occupied_centres_whole_and_boxed(m):
 
 def test_pruned_occupied_nodes_come_out_as_voxels():
     """A solid 0.8 m block inserted as hits prunes into big leaves; centres stay 0.1 m."""
-    lm = LocalMap()
+    lm = LocalMap(shipped_settings.local_map())
     block = box_voxel_centres(np.array([1.61, 0.01, 0.01]), np.array([2.39, 0.79, 0.79]), 0.1)
     assert len(block) == 512
     lm.insert(block, np.array([0.0, 0.4, 0.4]), 0.0)
@@ -99,7 +99,7 @@ def test_memory_counts_are_positive_and_consistent(m):
 def test_the_vehicle_box_marks_unknown_free_and_keeps_what_was_seen_occupied():
     """The box sits on the position estimate and is wider than the airframe: a pole beside
     the vehicle stays in the map, the unseen space around the vehicle becomes free."""
-    settings = replace(MapSettings(), vehicle_clear_half_m=(0.6, 0.6, 0.4))
+    settings = replace(shipped_settings.local_map(), vehicle_clear_half_m=(0.6, 0.6, 0.4))
     lm = LocalMap(settings, center_world=SENSOR)
     for i in range(5):
         lm.insert(frame(SENSOR, [wall_x(3.03)]), SENSOR, i / 30)

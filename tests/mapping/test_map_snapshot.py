@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shipped_settings
 from fcl_map import data_stream
 from map_scenes import crossing_frames
 
@@ -15,7 +16,7 @@ SENSOR = np.array([0.0, 0.0, -1.0])
 
 
 def build() -> LocalMap:
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     for pts, pos, t in crossing_frames(SENSOR):
         m.insert(pts, pos, t)
         m.recenter(pos)

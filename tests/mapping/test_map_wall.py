@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shipped_settings
 
 from avoidd.mapping.local_map import LocalMap
 from avoidd.mapping.occupancy import Occupancy
@@ -22,7 +23,7 @@ def plane_points(x_m: float, half_y: float = 1.5, half_z: float = 1.0,
 
 @pytest.fixture(scope="module")
 def wall_map() -> LocalMap:
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     for i in range(5):
         m.insert(plane_points(3.0), SENSOR, i / 30)
     return m
@@ -55,7 +56,7 @@ def test_behind_the_wall_is_unknown_not_free(wall_map):
 
 
 def test_rays_beyond_max_range_carve_free_space_but_insert_no_hit():
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     m.insert(plane_points(7.0, half_y=0.5, half_z=0.5), SENSOR, 0.0)
     assert len(m.occupied_centres()) == 0
     assert m.state_at(SENSOR + [4.75, 0, 0]) == Occupancy.FREE
@@ -64,7 +65,7 @@ def test_rays_beyond_max_range_carve_free_space_but_insert_no_hit():
 
 
 def test_non_finite_points_are_dropped():
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     pts = plane_points(3.0, half_y=0.2, half_z=0.2)
     pts[::7] = np.nan
     pts[1::7, 0] = np.inf
@@ -75,7 +76,7 @@ def test_non_finite_points_are_dropped():
 
 
 def test_empty_frame_is_harmless():
-    m = LocalMap()
+    m = LocalMap(shipped_settings.local_map())
     stats = m.insert(np.empty((0, 3)), SENSOR, 0.0)
     assert stats.points == 0 and m.num_leaves == 0
     assert m.state_at(SENSOR) == Occupancy.UNKNOWN

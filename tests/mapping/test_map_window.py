@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 import pytest
+import shipped_settings
 from map_scenes import Box, frame
 
 from avoidd.mapping.local_map import LocalMap
@@ -23,7 +24,7 @@ STEP_M = 2.0
 
 @pytest.fixture(scope="module")
 def flight():
-    m = LocalMap(center_world=np.array([0.0, 0.0, ALT]))
+    m = LocalMap(shipped_settings.local_map(), center_world=np.array([0.0, 0.0, ALT]))
     log, behind = [], None
     for i, x in enumerate(np.arange(0.0, 500.0 + STEP_M / 2, STEP_M)):
         pos = np.array([x, 0.0, ALT])
@@ -74,7 +75,7 @@ def test_snapshot_after_deletions_reads_back(flight):
 
 
 def test_recenter_is_cheap_while_hovering():
-    m = LocalMap()
+    m = LocalMap(shipped_settings.local_map())
     m.insert(frame(np.array([0.0, 0.0, ALT]), SIDE_WALLS), np.array([0.0, 0.0, ALT]), 0.0)
     m.recenter(np.array([0.0, 0.0, ALT]))
     start = time.perf_counter()

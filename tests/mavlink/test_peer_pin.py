@@ -11,6 +11,7 @@ import socket
 import time
 
 import pytest
+import shipped_settings
 
 from avoidd.app import Daemon
 from avoidd.config import default_config
@@ -39,7 +40,7 @@ def _hostile_datagrams(signing: bool) -> list[bytes]:
     out = [os.urandom(300), bad_crc, foreign, bytes(good), bytes(good[:7])]
     if signing:
         wrong_key = Codec(1, 1)
-        wrong_key.enable_signing(bytes(32), 0, _now_ticks())
+        wrong_key.enable_signing(bytes(32), 0, _now_ticks(), accept_unsigned=False)
         out.append(heartbeat(wrong_key, armed=False))
     return out
 
@@ -58,7 +59,7 @@ async def _fly(signing: bool, tmp_path, attacker_first: bool) -> tuple[int, int,
         key_file.write_bytes(KEY.hex().encode())
         key_file.chmod(0o600)
         link_cfg = dataclasses.replace(link_cfg, signing_key_file=str(key_file))
-        autopilot.enable_signing(KEY, 0, _now_ticks())
+        autopilot.enable_signing(KEY, 0, _now_ticks(), accept_unsigned=False)
     config = dataclasses.replace(config, link=link_cfg)
     link = UdpLink(parse_link_url(link_cfg.url))
     daemon = Daemon(config, link=link, notifier=Notifier(None))
@@ -127,11 +128,11 @@ def test_the_pinned_peer_has_a_budget_too():
 def test_a_truncated_datagram_does_not_eat_the_next_ones_frame():
     """Over UDP frames never span datagrams: a stranger's half frame must not swallow the
     autopilot's next HEARTBEAT (stream links keep the partial frame, as they must)."""
-    from avoidd.mavlink.session import CompanionSession, SessionSettings
+    from avoidd.mavlink.session import CompanionSession
 
     good = heartbeat(Codec(1, 1), armed=False)
     for whole, heard in ((True, True), (False, False)):
-        session = CompanionSession(SessionSettings(), now=0.0)
+        session = CompanionSession(shipped_settings.session(), now=0.0)
         session.whole_frames = whole
         session.receive(good[:9], 0.0)
         assert session.receive(good, 0.1) is heard

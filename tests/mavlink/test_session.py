@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 
 import pytest
+import shipped_settings
 
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.mavlink.session import (
@@ -13,7 +14,6 @@ from avoidd.mavlink.session import (
     LinkLost,
     LinkUp,
     ParamValue,
-    SessionSettings,
 )
 from avoidd.mavlink.setpoints import MASK_POSITION_VELOCITY_YAW, Setpoint
 
@@ -32,7 +32,7 @@ def _sent(session: CompanionSession, now: float) -> list:
 
 
 def test_heartbeat_identity_and_health():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     session.system_status = mavlink.MAV_STATE_STANDBY
     hb = [m for m in _sent(session, 0.0) if m.get_type() == "HEARTBEAT"]
     assert len(hb) == 1
@@ -45,7 +45,7 @@ def test_heartbeat_identity_and_health():
 
 
 def test_finds_the_autopilot_ignoring_gcs_and_other_companions():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     gcs, camera, ap = Codec(255, 190), Codec(1, 100), Codec(7, 1)
     session.receive(_heartbeat(gcs, kind=mavlink.MAV_TYPE_GCS,
                                autopilot=mavlink.MAV_AUTOPILOT_INVALID), 0.1)
@@ -63,7 +63,7 @@ def test_finds_the_autopilot_ignoring_gcs_and_other_companions():
 
 
 def test_stream_rates_requested_on_link_up():
-    session = CompanionSession(SessionSettings(pose_rate_hz=50.0), now=0.0)
+    session = CompanionSession(shipped_settings.session(pose_rate_hz=50.0), now=0.0)
     session.receive(_heartbeat(Codec(1, 1)), 0.0)
     requested = {}
     t = 0.0
@@ -84,7 +84,7 @@ def test_stream_rates_requested_on_link_up():
 
 
 def test_link_lost_and_regained():
-    session = CompanionSession(SessionSettings(heartbeat_timeout_s=2.0), now=0.0)
+    session = CompanionSession(shipped_settings.session(heartbeat_timeout_s=2.0), now=0.0)
     ap = Codec(1, 1)
     session.receive(_heartbeat(ap), 0.0)
     session.poll(1.9)
@@ -98,7 +98,7 @@ def test_link_lost_and_regained():
 
 
 def test_garbage_is_counted_not_raised():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     ap = Codec(1, 1)
     session.receive(random.Random(1).randbytes(5000), 0.0)
     for _ in range(20):  # a false start byte can swallow up to ~280 bytes after garbage
@@ -108,7 +108,7 @@ def test_garbage_is_counted_not_raised():
 
 
 def test_setpoint_and_statustext_encoding():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     session.receive(_heartbeat(Codec(1, 1)), 0.0)
     session.poll(0.0)
     session.send_setpoint(Setpoint((1.0, 2.0, -3.0), (0.5, 0.0, 0.0), 1.57), 0.25)
@@ -127,7 +127,7 @@ def test_setpoint_and_statustext_encoding():
 
 
 def test_autopilot_timesync_request_is_answered():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     ap = Codec(1, 1)
     session.receive(_heartbeat(ap), 0.0)
     session.poll(0.0)
@@ -141,7 +141,7 @@ def _param_requests(session: CompanionSession, now: float) -> list[str]:
 
 
 def test_guid_timeout_is_asked_for_retried_and_reported():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     ap = Codec(1, 1)
     assert _param_requests(session, 0.0) == []  # no link yet: nobody to ask
     session.receive(_heartbeat(ap), 0.0)
@@ -163,7 +163,7 @@ def test_guid_timeout_is_asked_for_retried_and_reported():
 
 
 def test_an_autopilot_that_never_answers_is_asked_three_times():
-    session = CompanionSession(SessionSettings(), now=0.0)
+    session = CompanionSession(shipped_settings.session(), now=0.0)
     ap = Codec(1, 1)
     asked = 0
     for k in range(20):
@@ -177,7 +177,7 @@ def test_chunked_statustext_ids_differ_per_message_and_repeat_run_to_run():
     must send the same bytes in every process (a salted hash() did not)."""
 
     def ids() -> list[int]:
-        session = CompanionSession(SessionSettings(), now=0.0)
+        session = CompanionSession(shipped_settings.session(), now=0.0)
         session.receive(_heartbeat(Codec(1, 1)), 0.0)
         session.poll(0.0)
         for text in ("a" * 70, "b" * 70, "a" * 70):

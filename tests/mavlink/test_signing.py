@@ -10,12 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
+import shipped_settings
 
 from avoidd.check_config import check_config_main
 from avoidd.cli import main as cli_main
 from avoidd.config import ConfigError, default_config, load_config
 from avoidd.mavlink.codec import Codec, mavlink
-from avoidd.mavlink.session import CommandDone, CompanionSession, SessionSettings
+from avoidd.mavlink.session import CommandDone, CompanionSession
 from avoidd.mavlink.signing import (
     KeyFileError,
     SigningSettings,
@@ -53,7 +54,7 @@ def _heartbeat(codec: Codec, kind: int = mavlink.MAV_TYPE_QUADROTOR,
 
 def _signed_codec(system_id: int, component_id: int, key: bytes = KEY) -> Codec:
     codec = Codec(system_id, component_id)
-    codec.enable_signing(key, link_id=3, timestamp=NOW_TS)
+    codec.enable_signing(key, link_id=3, timestamp=NOW_TS, accept_unsigned=False)
     return codec
 
 
@@ -61,7 +62,7 @@ def _session(key: bytes | None = KEY, accept_unsigned: bool = False,
              **settings: object) -> CompanionSession:
     signing = None if key is None else SigningSettings(
         key, accept_unsigned=accept_unsigned, start_timestamp=NOW_TS)
-    return CompanionSession(SessionSettings(signing=signing, **settings), now=0.0)
+    return CompanionSession(shipped_settings.session(signing=signing, **settings), now=0.0)
 
 
 def _pump(session: CompanionSession, sim: SimVehicle, seconds: float) -> None:
@@ -179,11 +180,11 @@ def test_every_frame_we_send_is_signed_with_our_key() -> None:
     assert data[0] == 0xFD and data[2] & SIGNED_FLAG
     assert len(data) == 10 + data[1] + 2 + 13  # header, payload, CRC, signature block
     checker = Codec(1, 1)
-    checker.enable_signing(KEY, link_id=9, timestamp=0)
+    checker.enable_signing(KEY, link_id=9, timestamp=0, accept_unsigned=False)
     [hb] = checker.decode(data)
     assert hb.get_type() == "HEARTBEAT" and hb.get_signed() and hb._link_id == 0
     wrong = Codec(1, 1)
-    wrong.enable_signing(OTHER_KEY, link_id=9, timestamp=0)
+    wrong.enable_signing(OTHER_KEY, link_id=9, timestamp=0, accept_unsigned=False)
     assert wrong.decode(data) == [] and wrong.rejected_frames == 1
 
 
@@ -274,7 +275,8 @@ def test_a_companion_clock_far_behind_catches_up_from_the_autopilot() -> None:
     """No RTC, no NTP: the wall clock says 1970, so our timestamps start at 0, which the
     autopilot would refuse as a stream over a minute behind. Its first verified frame lifts
     ours to its own."""
-    session = CompanionSession(SessionSettings(signing=SigningSettings(KEY)), now=0.0)
+    signing = SigningSettings(KEY, accept_unsigned=False)
+    session = CompanionSession(shipped_settings.session(signing=signing), now=0.0)
     assert int.from_bytes(session.poll(0.0)[-12:-6], "little") < 10
     session.receive(_heartbeat(_signed_codec(1, 1)), 0.5)
     assert session.link_up

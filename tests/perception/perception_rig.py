@@ -7,8 +7,8 @@ from avoidd.config import default_config
 from avoidd.geometry import Pose, camera_mount
 from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.perception.settings import filter_settings, map_settings
 from avoidd.sensing.frame import DepthFrame, Intrinsics
+from avoidd.settings_from_config import filter_settings, map_settings
 from avoidd.sim.depth_camera import CameraModel, render
 from avoidd.sim.world import World, load_world
 from avoidd.sim.world_file import parse_world_text
@@ -46,7 +46,7 @@ class Rig:
         self.mount = mount or camera_mount((0.10, 0.0, 0.0))
         config = default_config()
         self.pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
-                                           self.mount)
+                                           self.mount, config.perception.pose_tolerance_s)
         m = self.model
         self.intrinsics = Intrinsics(m.width, m.height, m.fx, m.fy, m.cx, m.cy,
                                      m.depth_scale_m)

@@ -12,9 +12,10 @@ from synthetic_depth import D435_640, Rect, render_depth
 
 from avoidd.config import default_config
 from avoidd.geometry import Pose, camera_mount
-from avoidd.perception.backstop import SectorStream, sector_settings
+from avoidd.perception.backstop import SectorStream, sector_stream
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.pose_history import PoseHistory
+from avoidd.settings_from_config import sector_settings
 
 MOUNT = camera_mount((0.0, 0.0, 0.0))
 
@@ -60,10 +61,10 @@ def test_frames_are_levelled_with_the_pose_at_their_time() -> None:
 
 def test_the_config_can_turn_it_off() -> None:
     config = default_config()
-    assert SectorStream.from_config(config, MOUNT) is not None
+    assert sector_stream(config, MOUNT) is not None
     off = dataclasses.replace(config, backstop=dataclasses.replace(config.backstop,
                                                                    obstacle_distance=False))
-    assert SectorStream.from_config(off, MOUNT) is None
+    assert sector_stream(off, MOUNT) is None
 
 
 def test_sectors_make_their_message() -> None:

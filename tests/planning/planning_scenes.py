@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import octomap
+import shipped_settings
 
 from avoidd.mapping.snapshot import MapSnapshot
 from avoidd.planning.collision import Bounds, CollisionWorld
@@ -24,7 +25,7 @@ from perception_rig import FRAME_S, Rig, shipped_world  # noqa: E402
 
 RES = 0.1
 NEAR_M = 3.5
-SETTINGS = PlannerSettings()
+SETTINGS = shipped_settings.planner()
 HALF = np.array(SETTINGS.half_extents_yawfree)
 
 

@@ -4,12 +4,12 @@ loaded the machine (CI runs two test workers on two cores)."""
 from __future__ import annotations
 
 import pytest
+import shipped_settings
 from planning_scenes import wall_with_gap, world_of
 
 from avoidd.planning.base import Path
 from avoidd.planning.compute import CALL_S, ModelMeter, WallMeter, make_meter
 from avoidd.planning.ompl_planner import OmplPlanner
-from avoidd.planning.settings import PlannerSettings
 
 START = (0.0, 0.0, -1.5)
 GOAL = (6.0, 0.0, -1.5)
@@ -17,7 +17,7 @@ GOAL = (6.0, 0.0, -1.5)
 
 def _plan(meter, staged: bool, budget_s: float) -> Path:
     world = world_of(wall_with_gap(), START, GOAL, meter=meter)
-    path = OmplPlanner(PlannerSettings(staged=staged)).plan(START, GOAL, world, budget_s)
+    path = OmplPlanner(shipped_settings.planner(staged=staged)).plan(START, GOAL, world, budget_s)
     assert isinstance(path, Path), path
     return path
 
@@ -65,7 +65,7 @@ def test_a_refinement_ends_as_soon_as_it_is_told_to_stop():
     # the next map is due. Without the stop, the optimiser spends its whole budget.
     meter = ModelMeter(seed=3)
     world = world_of(wall_with_gap(), START, GOAL, meter=meter)
-    planner = OmplPlanner()
+    planner = OmplPlanner(shipped_settings.planner())
     path = planner.plan(START, GOAL, world, 0.3)
     assert isinstance(path, Path)
     spent = []

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import octomap
 import pytest
+import shipped_settings
 from fcl_map import FclBoxChecker, fcl_octree
 from planning_scenes import (
     DENSE_VEHICLE,
@@ -146,11 +147,11 @@ def test_the_grid_search_finds_the_window():
 
 def test_the_planner_flies_through_the_window():
     from avoidd.planning.ompl_planner import OmplPlanner
-    from avoidd.planning.settings import PlannerSettings
 
     world = _world(_window_tree(1.2, 1.2))
     start, goal = (0.0, -2.0, ALT), (6.0, 1.5, ALT)
-    path = OmplPlanner(PlannerSettings(planner="rrt_connect")).plan(start, goal, world, 0.5)
+    planner = OmplPlanner(shipped_settings.planner(planner="rrt_connect"))
+    path = planner.plan(start, goal, world, 0.5)
     assert hasattr(path, "points"), path
     assert world.path_valid(path.points)
     # Straight through the window and turning clear of it: a little over the corner route.

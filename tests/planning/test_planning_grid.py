@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shipped_settings
 from planning_scenes import RES, add_box, free_tree, wall_with_gap, world_of
 
 from avoidd.planning.base import Path
 from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.grid_search import BLOCK_CELLS, grid_path
 from avoidd.planning.ompl_planner import OmplPlanner
-from avoidd.planning.settings import PlannerSettings
 from avoidd.planning.smoothing import smooth
 
 START = (0.0, 0.0, -1.5)
@@ -106,6 +106,6 @@ def test_a_gap_only_single_cells_pass_is_found_on_cells():
     assert world.path_valid(path)
     assert 1.5 < _crossing_east(path) < 2.7
     # The planner falls back to it before any sampling.
-    planned = OmplPlanner(PlannerSettings()).plan(START, GOAL, world, 0.08)
+    planned = OmplPlanner(shipped_settings.planner()).plan(START, GOAL, world, 0.08)
     assert isinstance(planned, Path) and planned.source == "grid", planned
     assert world.path_valid(planned.points)

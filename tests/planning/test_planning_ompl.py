@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import shipped_settings
 from fcl_map import FclBoxChecker, fcl_octree
 from planning_scenes import (
     DENSE_VEHICLE,
@@ -33,7 +34,7 @@ from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.compute import ModelMeter
 from avoidd.planning.ompl_planner import OmplPlanner
 from avoidd.planning.registry import make_planner
-from avoidd.planning.settings import OMPL_PLANNERS, PlannerSettings
+from avoidd.planning.settings import OMPL_PLANNERS
 from avoidd.planning.state_box import state_box
 
 START = (0.0, 0.0, -1.5)
@@ -71,15 +72,15 @@ def _through_gap(points, x_m: float = 3.1) -> bool:
 
 def test_empty_space_gives_the_straight_line():
     world = world_of(free_tree(radius_m=5.0), START, (4.0, 1.0, -1.0))
-    path = OmplPlanner().plan(START, (4.0, 1.0, -1.0), world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, (4.0, 1.0, -1.0), world, BUDGET_S)
     assert isinstance(path, Path)
     assert path.source == "straight" and path.points == (START, (4.0, 1.0, -1.0))
-    assert OmplPlanner().plan(START, GOAL, None, BUDGET_S).kind == NO_PATH_FOUND  # no map
+    assert OmplPlanner(SETTINGS).plan(START, GOAL, None, BUDGET_S).kind == NO_PATH_FOUND  # no map
 
 
 def test_a_wall_with_a_gap_is_passed_through_the_gap(wall):
     tree, world = wall
-    path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, GOAL, world, BUDGET_S)
     assert isinstance(path, Path), path
     assert path.source in ("grid", "rrt_connect", "informed_rrt_star")
     assert path.points[0] == START and path.goal == GOAL
@@ -94,7 +95,7 @@ def test_a_wall_with_a_gap_is_passed_through_the_gap(wall):
 def test_every_planner_passes_the_gap(wall, name):
     tree, world = wall
     for staged in (True, False):
-        planner = make_planner(name, PlannerSettings(staged=staged))
+        planner = make_planner(name, shipped_settings.planner(staged=staged))
         assert planner.name == name
         path = planner.plan(START, GOAL, world, BUDGET_S)
         assert isinstance(path, Path), (name, staged, path)
@@ -107,11 +108,11 @@ def test_every_planner_passes_the_gap(wall, name):
 def test_thesis_mode_returns_the_raw_planner_path(wall):
     """No straight shortcut even in the open, no smoothing: the planner's own states."""
     open_world = world_of(free_tree(radius_m=5.0), START, (4.0, 0.0, -1.5))
-    thesis = OmplPlanner(PlannerSettings(planner="rrt_connect", staged=False))
+    thesis = OmplPlanner(shipped_settings.planner(planner="rrt_connect", staged=False))
     path = thesis.plan(START, (4.0, 0.0, -1.5), open_world, 0.2)
     assert path.source == "rrt_connect"
     _, world = wall
-    raw = OmplPlanner(PlannerSettings(planner="rrt_connect", staged=False)).plan(
+    raw = OmplPlanner(shipped_settings.planner(planner="rrt_connect", staged=False)).plan(
         START, GOAL, world, BUDGET_S)
     assert isinstance(raw, Path) and raw.source == "rrt_connect"
     assert world.path_valid(raw.points)
@@ -126,7 +127,7 @@ def test_goal_inside_an_obstacle_is_repaired_next_to_it():
     goal = (5.0, 0.0, -1.5)
     world = world_of(tree, START, goal)
     assert not world.valid_point(*goal)
-    path = OmplPlanner().plan(START, goal, world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, goal, world, BUDGET_S)
     assert isinstance(path, Path), path
     assert path.points[0] == START
     assert 0.5 < math.dist(path.goal, goal) <= SETTINGS.repair_radius_m
@@ -139,7 +140,7 @@ def test_start_in_an_inflated_zone_is_repaired_first():
     goal = (-4.0, 0.0, -1.5)
     world = world_of(tree, START, goal)
     assert not world.valid_point(*START)
-    path = OmplPlanner().plan(START, goal, world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, goal, world, BUDGET_S)
     assert isinstance(path, Path), path
     assert path.points[0] == START and path.goal == goal
     assert math.dist(path.points[0], path.points[1]) <= SETTINGS.repair_radius_m
@@ -150,7 +151,7 @@ def test_start_with_no_valid_state_nearby_fails_by_name():
     tree = free_tree(radius_m=5.0)
     add_box(tree, (-1.2, -1.2, -4.0), (1.2, 1.2, 0.5))  # the vehicle is inside a solid
     world = world_of(tree, START, GOAL)
-    result = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+    result = OmplPlanner(SETTINGS).plan(START, GOAL, world, BUDGET_S)
     assert result == PlanningFailure(START_OCCUPIED, result.detail)
 
 
@@ -163,12 +164,12 @@ def test_an_enclosed_goal_fails_by_name_at_once():
     world = world_of(tree, START, goal)
     assert world.valid_point(*goal)
     for staged in (True, False):
-        result = OmplPlanner(PlannerSettings(staged=staged)).plan(START, goal, world, 0.3)
+        result = OmplPlanner(shipped_settings.planner(staged=staged)).plan(START, goal, world, 0.3)
         assert isinstance(result, PlanningFailure), result
         assert result.kind in (NO_PATH_FOUND, GOAL_OCCUPIED), result
     solid = free_tree(radius_m=5.5)
     add_box(solid, (3.0, -2.0, -4.0), (5.0, 2.0, 0.5))
-    result = OmplPlanner().plan(START, goal, world_of(solid, START, goal), 0.3)
+    result = OmplPlanner(SETTINGS).plan(START, goal, world_of(solid, START, goal), 0.3)
     assert result.kind == GOAL_OCCUPIED
 
 
@@ -177,11 +178,11 @@ def test_unknown_just_ahead_blocks_unknown_far_away_does_not():
     far_goal = (9.0, 0.0, -1.5)  # 9 m ahead, in space the camera never saw
     world = world_of(seen_near, START, far_goal)
     assert world.valid_point(*far_goal)
-    path = OmplPlanner().plan(START, far_goal, world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, far_goal, world, BUDGET_S)
     assert isinstance(path, Path) and path.source == "straight"
     blind = free_tree(radius_m=1.0)  # seen only around the vehicle
     world = world_of(blind, START, far_goal)
-    result = OmplPlanner().plan(START, far_goal, world, 0.3)
+    result = OmplPlanner(SETTINGS).plan(START, far_goal, world, 0.3)
     assert isinstance(result, PlanningFailure) and result.kind in KINDS
     assert result.kind != START_OCCUPIED
 
@@ -189,7 +190,7 @@ def test_unknown_just_ahead_blocks_unknown_far_away_does_not():
 def test_goal_beyond_the_state_box_gives_an_intermediate_goal():
     tree = free_tree(radius_m=5.0)
     goal = (40.0, 0.0, -1.5)
-    settings = PlannerSettings(state_box_m=(8.0, 8.0, 4.0))
+    settings = shipped_settings.planner(state_box_m=(8.0, 8.0, 4.0))
     world = world_of(tree, START, goal, settings=settings)
     path = OmplPlanner(settings).plan(START, goal, world, BUDGET_S)
     assert isinstance(path, Path)
@@ -200,7 +201,7 @@ def test_goal_beyond_the_state_box_gives_an_intermediate_goal():
 def test_refine_is_never_longer_nor_invalid(wall):
     _, world = wall
     for name in OMPL_PLANNERS:
-        planner = make_planner(name)
+        planner = make_planner(name, SETTINGS)
         first = planner.plan(START, GOAL, world, BUDGET_S)
         assert isinstance(first, Path)
         detour = Path((START, (0.5, 4.0, -1.5), (1.5, 2.5, -1.5), (4.7, 2.5, -1.5), GOAL))
@@ -223,7 +224,7 @@ def test_dense_field_without_the_near_rule():
     goal = (18.0, 0.0, -1.5)
     world = CollisionWorld.from_export(
         m.export(1.5), bounds=state_box(DENSE_VEHICLE, goal, SETTINGS), half_extents=HALF)
-    planner = OmplPlanner()
+    planner = OmplPlanner(SETTINGS)
     path = planner.plan(DENSE_VEHICLE, goal, world, 0.3)
     assert isinstance(path, Path), path
     assert path.goal == goal and world.path_valid(path.points)
@@ -246,7 +247,7 @@ def test_dense_field_with_the_near_rule():
         m.export(1.5), bounds=state_box(DENSE_VEHICLE, goal, SETTINGS), half_extents=HALF,
         near_center=DENSE_VEHICLE, near_radius_m=NEAR_M,
         near_half_extents=(airframe, airframe, 0.15))
-    results = [OmplPlanner().plan(DENSE_VEHICLE, goal, world, 0.3) for _ in range(4)]
+    results = [OmplPlanner(SETTINGS).plan(DENSE_VEHICLE, goal, world, 0.3) for _ in range(4)]
     for r in results:
         if isinstance(r, Path):
             assert world.path_valid(r.points)
@@ -266,7 +267,7 @@ def test_paths_keep_a_voxel_to_spare_where_there_is_room():
     roomy = 0
     for seed in range(1, 11):
         world = world_of(wall_with_gap(), START, GOAL, meter=ModelMeter(seed))
-        path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+        path = OmplPlanner(SETTINGS).plan(START, GOAL, world, BUDGET_S)
         assert isinstance(path, Path) and _through_gap(path.points)
         assert world.path_valid(path.points)
         roomy += world.padded().path_valid(path.points)
@@ -279,7 +280,7 @@ def test_a_gap_only_the_true_box_fits_through_is_still_passed(seed):
     # on modelled compute time, so each seed's outcome is the same on every run.
     world = world_of(wall_with_gap(gap=(1.5, 2.8)), START, GOAL, meter=ModelMeter(seed))
     assert not world.padded().motion_valid((3.1, 2.15, -1.5), (3.1, 2.15, -1.5))
-    path = OmplPlanner().plan(START, GOAL, world, BUDGET_S)
+    path = OmplPlanner(SETTINGS).plan(START, GOAL, world, BUDGET_S)
     assert isinstance(path, Path), path
     assert world.path_valid(path.points) and _through_gap(path.points)
 
@@ -289,6 +290,6 @@ def test_refining_a_path_that_ends_where_it_starts_gives_nothing_not_a_crash(wal
     'The transformation is not up to date in the PHS class' on such ends."""
     _, world = wall
     for name in OMPL_PLANNERS:
-        planner = make_planner(name)
+        planner = make_planner(name, SETTINGS)
         assert planner.refine(Path((GOAL, GOAL)), world, 0.25) is None, name
         planner.close()

@@ -8,12 +8,12 @@ import sys
 import textwrap
 from pathlib import Path
 
+import shipped_settings
 from ompl import util as ou
 from planning_scenes import wall_with_gap, world_of
 
 from avoidd.planning import ompl_log
 from avoidd.planning.ompl_planner import OmplPlanner
-from avoidd.planning.settings import PlannerSettings
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -25,7 +25,7 @@ def test_ompl_messages_reach_logging_not_the_terminal(capfd, caplog):
         ou.OMPL_ERROR("an error from OMPL")
         ompl_log.drain()
         world = world_of(wall_with_gap(), (0.0, 0.0, -1.5), (6.0, 0.0, -1.5))
-        OmplPlanner(PlannerSettings(planner="aorrtc", staged=False)).plan(
+        OmplPlanner(shipped_settings.planner(planner="aorrtc", staged=False)).plan(
             (0.0, 0.0, -1.5), (6.0, 0.0, -1.5), world, 0.1)
     out, err = capfd.readouterr()
     assert "OMPL" not in out + err and "AORRTC" not in out + err
@@ -50,12 +50,12 @@ def test_message_parsing():
 def test_planning_then_exiting_reports_no_leak():
     script = textwrap.dedent("""
         import sys
-        sys.path.insert(0, "tests/planning")
-        from planning_scenes import wall_with_gap, world_of
+        sys.path[:0] = ["tests", "tests/planning"]
+        from planning_scenes import SETTINGS, wall_with_gap, world_of
         from avoidd.planning.registry import make_planner
         world = world_of(wall_with_gap(), (0.0, 0.0, -1.5), (6.0, 0.0, -1.5))
         for name in ("informed_rrt_star", "rrt_connect", "aorrtc", "bit_star"):
-            planner = make_planner(name)
+            planner = make_planner(name, SETTINGS)
             path = planner.plan((0.0, 0.0, -1.5), (6.0, 0.0, -1.5), world, 0.2)
             planner.refine(path, world, 0.05)
         print("planned", path.source)

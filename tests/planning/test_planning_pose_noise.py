@@ -8,13 +8,13 @@ import math
 import numpy as np
 import octomap
 import pytest
+import shipped_settings
 from planning_scenes import RES, add_box, carve
 
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NO_PATH_FOUND, PlanningFailure
 from avoidd.planning.pose_noise import PoseNoise
 from avoidd.planning.replanner import Replanner, ReplanSettings
-from avoidd.planning.settings import PlannerSettings
 
 FIX_S, STEP_S = 0.1, 0.02  # a GPS fix every 0.1 s, read every 0.02 s
 
@@ -83,7 +83,7 @@ def _passes_window(replanner: Replanner) -> bool:
 @pytest.mark.parametrize("sigma_m, passes", [(0.0, True), (0.3, False)])
 def test_the_box_facing_its_way_is_checked_only_while_the_noise_fits_its_margin(sigma_m,
                                                                                passes):
-    settings = ReplanSettings(PlannerSettings(footprint="oriented"))
+    settings = ReplanSettings(shipped_settings.planner(footprint="oriented"))
     replanner = Replanner(settings, _NoPlanner())
     replanner.request(1, (1.5, 0.0, -1.5), (4.7, 0.0, -1.5))
     rng = np.random.default_rng(2)

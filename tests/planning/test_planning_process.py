@@ -20,15 +20,17 @@ SCRIPT = textwrap.dedent("""
     sys.path.insert(0, "tests/perception")
     from perception_rig import Rig, world_from_yaml, WALL_3M
     from avoidd.clock import Clock
+    import functools
     from avoidd.config import default_config
     from avoidd.planning.process import PlannerProcess
+    from avoidd.settings_from_config import make_replanner
     from avoidd.planning.replanner import PathUpdate
 
     rig = Rig(world_from_yaml(WALL_3M), noise=False)
     for i in range(20):
         rig.frame(i / 30, (0.0, 0.0, -1.5))
     export = rig.pipeline.map.export(1.0)
-    planner = PlannerProcess(default_config(), Clock())
+    planner = PlannerProcess(functools.partial(make_replanner, default_config()), Clock())
     planner.start()
     planner.submit_map(export, 0.0)
     planner.request(7, (0.0, 0.0, -1.5), (6.0, 0.0, -1.5), 0.0)
@@ -62,8 +64,10 @@ def test_the_planner_process_plans_around_a_wall_and_exits_cleanly() -> None:
 RESTART = textwrap.dedent("""
     import time
     from avoidd.clock import Clock
+    import functools
     from avoidd.config import default_config
     from avoidd.planning.process import PlannerProcess
+    from avoidd.settings_from_config import make_replanner
 
     def wait(cond, s=60):
         end = time.monotonic() + s
@@ -72,7 +76,7 @@ RESTART = textwrap.dedent("""
         return cond()
 
     clock = Clock()
-    planner = PlannerProcess(default_config(), clock)
+    planner = PlannerProcess(functools.partial(make_replanner, default_config()), clock)
     print("before start", planner.last_heard_s)
     planner.start()
     print("heard", wait(lambda: planner.last_heard_s is not None))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shipped_settings
 
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NO_PATH_FOUND, Path, PlanningFailure
@@ -17,7 +18,6 @@ from avoidd.planning.replanner import (
     Replanner,
     ReplanSettings,
 )
-from avoidd.planning.settings import PlannerSettings
 
 
 class FakeWorld:
@@ -86,7 +86,7 @@ def _export(t_s: float) -> MapExport:
 
 def _replanner(world_for, needs_map=True):
     planner = FakePlanner()
-    settings = ReplanSettings(PlannerSettings(), lookahead_m=8.0, stray_m=1.0)
+    settings = ReplanSettings(shipped_settings.planner(), lookahead_m=8.0, stray_m=1.0)
     built = []
 
     def build(export, bounds, near_center, near_radius_m):
@@ -242,7 +242,7 @@ def test_a_refinement_cut_short_by_a_map_resumes_within_its_budget() -> None:
     # it is tried again after the map, until three quarters of its 0.25 s budget are spent.
     meter = ModelMeter()
     planner = FakePlanner()
-    r = Replanner(ReplanSettings(PlannerSettings(refine_budget_s=0.25)), planner,
+    r = Replanner(ReplanSettings(shipped_settings.planner(refine_budget_s=0.25)), planner,
                   build_world=lambda export, *_: FakeWorld(export.t_s), meter=meter)
     budgets = []
 

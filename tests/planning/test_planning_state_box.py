@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+import shipped_settings
 
 from avoidd.planning.collision import Bounds
-from avoidd.planning.settings import PlannerSettings
 from avoidd.planning.state_box import intermediate_goal, state_box
 
-S = PlannerSettings()
+S = shipped_settings.planner()
 START = (0.0, 0.0, -1.5)
 
 
@@ -30,16 +30,16 @@ def test_a_long_leg_keeps_the_start_near_one_face_and_reaches_toward_the_goal():
 
 
 def test_altitude_limits_move_then_cut_the_box():
-    low = PlannerSettings(min_down_m=-30.0, max_down_m=-0.8)
+    low = shipped_settings.planner(min_down_m=-30.0, max_down_m=-0.8)
     b = state_box((0.0, 0.0, -1.0), (5.0, 0.0, -1.0), low)
     assert b.hi[2] == pytest.approx(-0.8) and b.lo[2] == pytest.approx(-4.8)
-    band = PlannerSettings(min_down_m=-3.0, max_down_m=-1.0)
+    band = shipped_settings.planner(min_down_m=-3.0, max_down_m=-1.0)
     b = state_box(START, (5.0, 0.0, -1.5), band)
     assert (b.lo[2], b.hi[2]) == (pytest.approx(-3.0), pytest.approx(-1.0))
 
 
 def test_the_fence_bounds_the_box_and_its_states():
-    fenced = PlannerSettings(fence_radius_m=6.0)
+    fenced = shipped_settings.planner(fence_radius_m=6.0)
     b = state_box(START, (30.0, 0.0, -1.5), fenced)
     assert b.fence_radius_m == 6.0 and b.hi[0] <= 6.0 and b.lo[0] >= -6.0
     assert not b.contains((5.0, 5.0, -1.5))[0] and b.contains((5.0, 0.0, -1.5))[0]

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import octomap
+import shipped_settings
 from planning_scenes import RES, SETTINGS, add_box, carve
 
 from avoidd.planning.base import Path
 from avoidd.planning.collision import Bounds, CollisionWorld
 from avoidd.planning.grid_search import UNSEEN_COST
 from avoidd.planning.ompl_planner import OmplPlanner
-from avoidd.planning.settings import PlannerSettings
 
 START, GOAL = (0.0, 0.0, -1.5), (8.0, 0.0, -1.5)
 BAND = (-2.0, -1.0)
@@ -85,7 +85,7 @@ def test_unseen_space_above_the_band_is_invalid_far_from_the_vehicle_too():
 
 def test_no_climb_through_an_unseen_gap_until_it_is_seen():
     tree = _wall_with_a_high_gap()
-    planner = OmplPlanner(PlannerSettings(planner="rrt_connect"))
+    planner = OmplPlanner(shipped_settings.planner(planner="rrt_connect"))
     blind = planner.plan(START, GOAL, _world(tree), 1.0)
     assert not isinstance(blind, Path), blind  # over the wall only through the unseen
     old = planner.plan(START, GOAL, _world(tree, band=None), 1.0)
@@ -120,7 +120,7 @@ def _crossing_east_m(points) -> float:
 def test_a_seen_opening_beats_a_shorter_way_through_the_unseen():
     tree = _two_gaps()
     start, goal = (0.0, 0.0, -1.5), (6.0, 1.5, -1.5)
-    planner = OmplPlanner(PlannerSettings(planner="rrt_connect"))
+    planner = OmplPlanner(shipped_settings.planner(planner="rrt_connect"))
     priced = planner.plan(start, goal, _world(tree), 1.0)
     assert isinstance(priced, Path), priced
     assert _crossing_east_m(priced.points) < -1.7  # the seen gap

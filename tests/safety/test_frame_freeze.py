@@ -6,10 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+import shipped_settings
 from synthetic_depth import noisy_depth
 
 from avoidd.safety.frame_freeze import FrameFreezeDetector, frame_digest
-from avoidd.safety.health import Action, HealthInputs, HealthLimits, assess
+from avoidd.safety.health import Action, HealthInputs, assess
 from avoidd.sensing.frame import DepthFrame, Intrinsics
 
 SMALL = Intrinsics(64, 48, 60.0, 60.0, 32.0, 24.0, 0.001)
@@ -41,7 +42,7 @@ def test_identical_frames_for_the_limit_are_frozen_just_after_it() -> None:
     assert frozen[0] == 0.0  # one frame is not a repeat
     assert frozen[-1] == pytest.approx(0.3)
     assert detector.frozen_since_s == 0.0
-    limits = HealthLimits()
+    limits = shipped_settings.health()
     inputs = HealthInputs(link_age_s=0.1, mode_is_guided=True, pose_age_s=0.0,
                           camera_age_s=0.0, camera_frozen_s=detector.frozen_s(0.3),
                           map_age_s=0.1, planner_age_s=0.1, planner_alive=True,

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 import pytest
+import shipped_settings
 
 from avoidd.config import Config, ConfigError, config_from_mapping, default_config
 from avoidd.mavlink.codec import mavlink
@@ -20,15 +21,13 @@ from avoidd.safety.health import (
     Problem,
     Reason,
     assess,
-    camera_expected,
-    health_limits,
-    planner_expected,
 )
+from avoidd.settings_from_config import camera_expected, health_limits, planner_expected
 
 OK, HOLD, STOP = Action.OK, Action.HOLD, Action.STOP_STREAMING
 BOOT, STANDBY = mavlink.MAV_STATE_BOOT, mavlink.MAV_STATE_STANDBY
 ACTIVE, CRITICAL = mavlink.MAV_STATE_ACTIVE, mavlink.MAV_STATE_CRITICAL
-LIMITS = HealthLimits()
+LIMITS = shipped_settings.health()
 
 # Flying a mission with every input fresh.
 HEALTHY = HealthInputs(
@@ -142,16 +141,16 @@ def test_ladder(changes: dict[str, Any], action: Action, reasons: tuple[str, ...
 
 
 def test_limits_are_the_ones_passed() -> None:
-    tight = HealthLimits(camera_timeout_s=0.1, pose_timeout_s=0.1, map_timeout_s=0.05,
+    tight = shipped_settings.health(camera_timeout_s=0.1, pose_timeout_s=0.1, map_timeout_s=0.05,
                          planner_timeout_s=0.1, link_timeout_s=0.3)
     health = assess(HEALTHY, tight)
     assert [p.reason for p in health.problems] == [
         Reason.NO_LINK, Reason.MAP, Reason.PLANNER_SILENT]
-    assert assess(given(camera_age_s=0.2), HealthLimits(camera_timeout_s=0.25)).ok
+    assert assess(given(camera_age_s=0.2), shipped_settings.health(camera_timeout_s=0.25)).ok
 
 
 def test_frozen_check_off_at_zero() -> None:
-    assert assess(given(camera_frozen_s=100.0), HealthLimits(camera_frozen_s=0.0)).ok
+    assert assess(given(camera_frozen_s=100.0), shipped_settings.health(camera_frozen_s=0.0)).ok
     assert not assess(given(camera_frozen_s=100.0), LIMITS).ok
 
 
@@ -312,18 +311,10 @@ def test_monitor_announces_a_first_problem_and_a_switch_of_action() -> None:
 # --- limits and configuration ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("changes", [
-    dict(camera_timeout_s=0.0), dict(pose_timeout_s=-1.0), dict(map_timeout_s=math.nan),
-    dict(planner_timeout_s=0.0), dict(link_timeout_s=0.0), dict(camera_frozen_s=-0.1),
-    dict(hold_kind="land"),
-])
-def test_bad_limits_are_refused(changes: dict[str, Any]) -> None:
-    with pytest.raises(ValueError):
-        HealthLimits(**changes)
-
-
 def test_default_config_gives_the_default_limits() -> None:
-    assert health_limits(default_config()) == HealthLimits()
+    assert health_limits(default_config()) == HealthLimits(
+        camera_timeout_s=0.3, camera_frozen_s=0.3, pose_timeout_s=0.5, map_timeout_s=1.0,
+        planner_timeout_s=2.0, link_timeout_s=2.0, pose_settle_s=1.0, hold_kind="position")
 
 
 def test_limits_come_from_the_safety_section_and_the_link_timeout() -> None:
@@ -332,7 +323,7 @@ def test_limits_come_from_the_safety_section_and_the_link_timeout() -> None:
         "safety": {"camera_timeout_s": 0.2, "camera_frozen_s": 0, "pose_timeout_s": 0.4,
                    "map_timeout_s": 2, "planner_timeout_s": 3, "hold_kind": "brake"},
     })
-    assert health_limits(config) == HealthLimits(
+    assert health_limits(config) == shipped_settings.health(
         camera_timeout_s=0.2, camera_frozen_s=0.0, pose_timeout_s=0.4, map_timeout_s=2.0,
         planner_timeout_s=3.0, link_timeout_s=5.0, hold_kind="brake")
 

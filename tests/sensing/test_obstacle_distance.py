@@ -8,13 +8,14 @@ import time
 
 import numpy as np
 import pytest
+import shipped_settings
 from synthetic_depth import D435_640, Rect, noisy_depth, render_depth
 
 from avoidd.geometry import Pose, camera_mount, rotation_from_euler
 from avoidd.sensing.frame import DepthFrame, FrameError
-from avoidd.sensing.obstacle_distance import UNKNOWN_CM, SectorSettings, obstacle_sectors
+from avoidd.sensing.obstacle_distance import UNKNOWN_CM, obstacle_sectors
 
-SETTINGS = SectorSettings(max_range_m=5.0, airframe_box_m=(0.0, 0.0, 0.0)).validate()
+SETTINGS = shipped_settings.sectors(max_range_m=5.0, airframe_box_m=(0.0, 0.0, 0.0)).validate()
 CLEAR = SETTINGS.max_distance_cm + 1  # MAVLink: max_distance + 1 = no obstacle
 LEVEL = camera_mount((0.0, 0.0, 0.0))
 HALF_FOV_DEG = math.degrees(math.atan(D435_640.cx / D435_640.fx))  # 39.7
@@ -89,7 +90,7 @@ def test_a_lone_speckle_is_not_an_obstacle() -> None:
     frame = DepthFrame.checked(np.zeros((480, 640), np.uint16), D435_640, 0.0, 1)
     frame.depth[240, 320] = 1000  # one pixel at 1 m
     assert obstacle_sectors(frame, LEVEL, SETTINGS)[0] == CLEAR
-    assert obstacle_sectors(frame, LEVEL, SectorSettings(min_points=1))[0] == 100
+    assert obstacle_sectors(frame, LEVEL, shipped_settings.sectors(min_points=1))[0] == 100
 
 
 def test_the_floor_of_a_nose_down_vehicle_is_levelled_out_of_the_band() -> None:
@@ -110,7 +111,7 @@ def test_the_ground_under_a_landed_vehicle_is_no_obstacle() -> None:
 
 
 def test_the_airframe_box_is_not_an_obstacle() -> None:
-    box = SectorSettings(max_range_m=5.0, airframe_box_m=(0.35, 0.35, 0.2))
+    box = shipped_settings.sectors(max_range_m=5.0, airframe_box_m=(0.35, 0.35, 0.2))
     out = obstacle_sectors(frame_of([facing_wall(0.32)]), LEVEL, box)  # inside the box
     assert out[0] == CLEAR
     assert box.min_distance_cm == 35
@@ -126,9 +127,9 @@ def test_a_frame_unlike_its_intrinsics_is_refused(depth: np.ndarray) -> None:
 
 def test_bad_settings_are_refused() -> None:
     with pytest.raises(FrameError, match="decimation"):
-        SectorSettings(decimation=3).validate()
+        shipped_settings.sectors(decimation=3).validate()
     with pytest.raises(FrameError, match="max_range_m"):
-        SectorSettings(max_range_m=700.0).validate()
+        shipped_settings.sectors(max_range_m=700.0).validate()
 
 
 def test_a_vga_frame_takes_a_few_milliseconds() -> None:

@@ -1,6 +1,7 @@
 
 import numpy as np
 import pytest
+import shipped_settings
 from synthetic_depth import (
     D435_640,
     Rect,
@@ -12,7 +13,6 @@ from synthetic_depth import (
 
 from avoidd.geometry import Pose, camera_mount
 from avoidd.sensing.filters import (
-    FilterSettings,
     back_project,
     drop_airframe,
     filter_depth,
@@ -21,7 +21,7 @@ from avoidd.sensing.filters import (
 )
 from avoidd.sensing.frame import DepthFrame, FrameError
 
-SETTINGS = FilterSettings()
+SETTINGS = shipped_settings.filters()
 FORWARD = camera_mount((0.0, 0.0, 0.0))
 
 
@@ -82,8 +82,8 @@ def test_airframe_box_removes_the_vehicles_own_points():
     depth = np.full((480, 640), 3000, np.uint16)
     depth[200:280, 280:360] = 300
     camera, body = _at(2.0)
-    near = FilterSettings(min_depth_m=0.2)
-    bare = FilterSettings(min_depth_m=0.2, airframe_box_m=(0.0, 0.0, 0.0))
+    near = shipped_settings.filters(min_depth_m=0.2)
+    bare = shipped_settings.filters(min_depth_m=0.2, airframe_box_m=(0.0, 0.0, 0.0))
     without_box = process(_frame(depth), camera, body, bare).points_world
     with_box = process(_frame(depth), camera, body, near).points_world
     assert np.any(without_box[:, 0] < 0.5)
@@ -107,7 +107,7 @@ def test_ground_near_take_off_is_not_an_obstacle():
     landed = process(_frame(depth), camera, body, SETTINGS).points_world
     assert len(landed) > 100
     assert not np.any(landed[:, 2] > -0.1)  # no floor voxels (centres at -0.05, 0.05)
-    flying = process(_frame(depth), camera, body, FilterSettings(ground_near_m=0.2))
+    flying = process(_frame(depth), camera, body, shipped_settings.filters(ground_near_m=0.2))
     assert np.sum(flying.points_world[:, 2] > -0.1) > 100  # the floor is seen as it is
 
 
@@ -142,7 +142,8 @@ def test_filter_depth_steps():
     depth[:, -20:-10] = 6000  # beyond max_depth: kept, to carve free space
     depth[:, -10:] = 12000  # beyond free_space_depth_m: no use at all
     depth[100:110, 300:310] = 3500  # a far patch: its border pixels are edge pixels
-    out, intr = filter_depth(depth, FilterSettings(median_ksize=0, decimation=1), D435_640)
+    raw = shipped_settings.filters(median_ksize=0, decimation=1)
+    out, intr = filter_depth(depth, raw, D435_640)
     assert not out[:, :10].any() and not out[:, -10:].any()
     assert out[:, -18:-12].all()
     assert out[105, 200] == 2000
@@ -157,18 +158,18 @@ def test_flying_pixel_between_two_surfaces_is_dropped():
     depth = np.full((480, 640), 4000, np.uint16)
     depth[:, :320] = 2000
     depth[:, 320] = 3000  # a column of flying pixels on the edge
-    out, _ = filter_depth(depth, FilterSettings(median_ksize=0, decimation=1), D435_640)
+    out, _ = filter_depth(depth, shipped_settings.filters(median_ksize=0, decimation=1), D435_640)
     assert not out[:, 320].any()
     assert out[:, 100].all() and out[:, 500].all()
 
 
 def test_bad_settings_name_the_field():
     with pytest.raises(FrameError, match="median_ksize"):
-        FilterSettings(median_ksize=7).validate()
+        shipped_settings.filters(median_ksize=7).validate()
     with pytest.raises(FrameError, match="min_depth_m"):
-        FilterSettings(min_depth_m=6.0).validate()
+        shipped_settings.filters(min_depth_m=6.0).validate()
     with pytest.raises(FrameError, match="decimation"):
-        FilterSettings(decimation=3).validate()
+        shipped_settings.filters(decimation=3).validate()
     assert SETTINGS.validate() is SETTINGS
 
 

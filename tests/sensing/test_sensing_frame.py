@@ -53,7 +53,7 @@ def test_checked_frame_rejects_bad_time(t_s):
 
 
 def test_checked_frame_rejects_nan_intrinsics():
-    bad = Intrinsics(32, 24, math.nan, 30.0, 16.0, 12.0)
+    bad = Intrinsics(32, 24, math.nan, 30.0, 16.0, 12.0, 0.001)
     with pytest.raises(FrameError, match="fx"):
         DepthFrame.checked(np.zeros((24, 32), np.uint16), bad, 0.0, 0)
 

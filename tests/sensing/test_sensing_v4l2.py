@@ -84,7 +84,7 @@ class FakeCapture:
         self.released = True
 
 
-def _source(captures, clock, **kwargs):
+def _source(captures, clock, fps=30, latency_s=0.0, **kwargs):
     queue = list(captures)
     made = []
 
@@ -93,8 +93,9 @@ def _source(captures, clock, **kwargs):
         made.append(cap)
         return cap
 
-    source = V4l2DepthSource("/dev/fake", SMALL, capture_factory=factory, clock=clock.now,
-                             sleep=clock.sleep, backoff=Backoff(0.1, 1.0), **kwargs)
+    source = V4l2DepthSource("/dev/fake", SMALL, fps, latency_s, capture_factory=factory,
+                             clock=clock.now, sleep=clock.sleep, backoff=Backoff(0.1, 1.0),
+                             **kwargs)
     return source, made
 
 
