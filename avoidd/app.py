@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import signal
 import time
@@ -28,8 +29,10 @@ from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
+from avoidd.planning.registry import planner_kind
 from avoidd.safety.drop_notices import DropNotices
 from avoidd.sensing.recording import BackgroundTlogWriter
+from avoidd.settings_from_config import make_replanner, session_settings
 from avoidd.systemd_notify import Notifier
 
 log = logging.getLogger(__name__)
@@ -51,7 +54,9 @@ class Daemon:
                  record_dir: Path | None = None) -> None:
         self.config = config
         self.clock = clock or Clock()
-        # First: a folder that cannot hold the recording is refused before anything starts.
+        # First: a signing key file that cannot be used (a ConfigError) and a folder that
+        # cannot hold the recording are refused before anything starts.
+        session = session_settings(config)
         self.recorder = None if record_dir is None else BackgroundTlogWriter(
             record_dir, clock_to_wall_s=time.time() - self.clock.now(),
             own_component_id=config.link.component_id)
@@ -67,14 +72,16 @@ class Daemon:
                            else PerceptionProcess(config, self.clock,
                                                   config.logging.level.upper(), record_dir))
         self.planner = None
-        if config.planning.planner != "straight_line":
-            if self.perception is None:
-                log.warning("camera.source is none: with no map the %s planner finds no "
-                            "path, and the vehicle holds", config.planning.planner)
-            self.planner = PlannerProcess(config, self.clock, config.logging.level.upper())
+        kind = planner_kind(config.planning.planner)
+        if kind.own_process:
+            self.planner = PlannerProcess(functools.partial(make_replanner, config), self.clock,
+                                          config.logging.level.upper())
+        if kind.needs_map and self.perception is None:
+            log.warning("camera.source is none: with no map the %s planner finds no path, "
+                        "and the vehicle holds", kind.name)
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
-                                   self.planner)
+                                   self.planner, session)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
         self._ready_sent = False

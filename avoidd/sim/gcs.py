@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
-from avoidd.mission.items import MissionItem
+from avoidd.mavlink.mission_items import MissionItem
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -41,7 +41,8 @@ class GroundStation:
         self.target_component = target_component
         self._codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
         if signing_key is not None:
-            self._codec.enable_signing(signing_key, link_id=0, timestamp=0)
+            self._codec.enable_signing(signing_key, link_id=0, timestamp=0,
+                                       accept_unsigned=False)
         self._out: list[bytes] = []
         self._next_heartbeat = now
 

@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shipped_settings
+from fcl_map import data_stream
 from map_scenes import crossing_frames
 
 from avoidd.mapping.local_map import LocalMap
-from avoidd.mapping.snapshot import data_stream, octree_from_snapshot
+from avoidd.mapping.snapshot import octree_from_snapshot
 
 SENSOR = np.array([0.0, 0.0, -1.0])
 
 
 def build() -> LocalMap:
-    m = LocalMap(center_world=SENSOR)
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
     for pts, pos, t in crossing_frames(SENSOR):
         m.insert(pts, pos, t)
         m.recenter(pos)

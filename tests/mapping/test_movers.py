@@ -130,7 +130,7 @@ def test_a_wall_growing_into_unseen_space_is_discovered_not_moving(seen_ahead):
     grows one way at the vehicle's speed, like a mover's leading edge, but into space the
     camera had not seen. Had that space been seen free, the same growth is motion."""
     tracker = MoverTracker(RES)
-    for k, t in enumerate(np.arange(0.0, 1.5, DT)):
+    for t in np.arange(0.0, 1.5, DT):
         end = 2.0 + 1.5 * t
         wall = _box((1.0, 1.0, -2.5), (end, 1.3, 0.0))
         hi = 12.0 if seen_ahead else end

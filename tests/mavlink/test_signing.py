@@ -10,10 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
+import shipped_settings
 
-from avoidd.config import ConfigError, check_config_main, default_config, load_config
+from avoidd.check_config import check_config_main
+from avoidd.cli import main as cli_main
+from avoidd.config import ConfigError, default_config, load_config
 from avoidd.mavlink.codec import Codec, mavlink
-from avoidd.mavlink.session import CommandDone, CompanionSession, SessionSettings
+from avoidd.mavlink.session import CommandDone, CompanionSession
 from avoidd.mavlink.signing import (
     KeyFileError,
     SigningSettings,
@@ -21,10 +24,10 @@ from avoidd.mavlink.signing import (
     parse_key,
     passphrase_key,
     read_key_file,
-    signing_from_config,
     timestamp_of,
 )
 from avoidd.mission.wpl import read_wpl
+from avoidd.settings_from_config import signing_from_config
 from avoidd.sim.cli import ArgError, parse_config
 from avoidd.sim.options import SimOptions
 from avoidd.sim.vehicle import SimVehicle
@@ -51,7 +54,7 @@ def _heartbeat(codec: Codec, kind: int = mavlink.MAV_TYPE_QUADROTOR,
 
 def _signed_codec(system_id: int, component_id: int, key: bytes = KEY) -> Codec:
     codec = Codec(system_id, component_id)
-    codec.enable_signing(key, link_id=3, timestamp=NOW_TS)
+    codec.enable_signing(key, link_id=3, timestamp=NOW_TS, accept_unsigned=False)
     return codec
 
 
@@ -59,7 +62,7 @@ def _session(key: bytes | None = KEY, accept_unsigned: bool = False,
              **settings: object) -> CompanionSession:
     signing = None if key is None else SigningSettings(
         key, accept_unsigned=accept_unsigned, start_timestamp=NOW_TS)
-    return CompanionSession(SessionSettings(signing=signing, **settings), now=0.0)
+    return CompanionSession(shipped_settings.session(signing=signing, **settings), now=0.0)
 
 
 def _pump(session: CompanionSession, sim: SimVehicle, seconds: float) -> None:
@@ -109,18 +112,24 @@ def test_unusable_key_files_say_why(tmp_path: Path, data: bytes, problem: str) -
 
 
 @pytest.mark.parametrize("mode", [0o640, 0o604, 0o660, 0o610])
-def test_key_file_open_to_group_or_others_is_refused(tmp_path: Path, mode: int) -> None:
+def test_key_file_open_to_group_or_others_is_refused(tmp_path: Path, mode: int,
+                                                     capsys: pytest.CaptureFixture) -> None:
     path = _key_file(tmp_path, b"passphrase\n", mode)
     with pytest.raises(KeyFileError, match=f"mode {mode:04o} gives group or others access"):
         check_private(path)
     config = tmp_path / "config.yaml"
     config.write_text(f"link:\n  signing_key_file: {str(path)!r}\n", encoding="utf-8")
     with pytest.raises(ConfigError) as info:
-        load_config(config)
+        signing_from_config(load_config(config).link)
     assert info.value.key == "link.signing_key_file"
-    assert str(info.value) == (
-        f"{config}: link.signing_key_file: {path}: mode {mode:04o} gives group or others "
-        "access; the key must be private to its owner (chmod 600)")
+    problem = (f"{config}: link.signing_key_file: {path}: mode {mode:04o} gives group or "
+               "others access; the key must be private to its owner (chmod 600)")
+    assert str(info.value.with_source(str(config))) == problem
+    for command in (["check-config", str(config)], ["run", "--config", str(config)]):
+        capsys.readouterr()
+        assert cli_main(command) == 2  # `run` stops before it opens the link
+        err = capsys.readouterr().err.strip()
+        assert err.removeprefix("avoidd: ") == problem, command
 
 
 def test_missing_key_file_is_a_config_error(tmp_path: Path) -> None:
@@ -171,11 +180,11 @@ def test_every_frame_we_send_is_signed_with_our_key() -> None:
     assert data[0] == 0xFD and data[2] & SIGNED_FLAG
     assert len(data) == 10 + data[1] + 2 + 13  # header, payload, CRC, signature block
     checker = Codec(1, 1)
-    checker.enable_signing(KEY, link_id=9, timestamp=0)
+    checker.enable_signing(KEY, link_id=9, timestamp=0, accept_unsigned=False)
     [hb] = checker.decode(data)
     assert hb.get_type() == "HEARTBEAT" and hb.get_signed() and hb._link_id == 0
     wrong = Codec(1, 1)
-    wrong.enable_signing(OTHER_KEY, link_id=9, timestamp=0)
+    wrong.enable_signing(OTHER_KEY, link_id=9, timestamp=0, accept_unsigned=False)
     assert wrong.decode(data) == [] and wrong.rejected_frames == 1
 
 
@@ -266,7 +275,8 @@ def test_a_companion_clock_far_behind_catches_up_from_the_autopilot() -> None:
     """No RTC, no NTP: the wall clock says 1970, so our timestamps start at 0, which the
     autopilot would refuse as a stream over a minute behind. Its first verified frame lifts
     ours to its own."""
-    session = CompanionSession(SessionSettings(signing=SigningSettings(KEY)), now=0.0)
+    signing = SigningSettings(KEY, accept_unsigned=False)
+    session = CompanionSession(shipped_settings.session(signing=signing), now=0.0)
     assert int.from_bytes(session.poll(0.0)[-12:-6], "little") < 10
     session.receive(_heartbeat(_signed_codec(1, 1)), 0.5)
     assert session.link_up

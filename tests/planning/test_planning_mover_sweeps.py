@@ -7,12 +7,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shipped_settings
 from planning_scenes import add_box, free_tree, world_of
 
 from avoidd.mapping.movers import SweptBox
 from avoidd.planning.mover_sweeps import Sweeps
 from avoidd.planning.replanner import FreeUpdate, PathUpdate, Replanner, ReplanSettings
-from avoidd.planning.settings import PlannerSettings
 
 RADIUS, HALF_H = 0.42, 0.15
 
@@ -100,7 +100,7 @@ class _Straight:
 
 
 def _replanner(sweeps: Sweeps) -> Replanner:
-    r = Replanner(ReplanSettings(PlannerSettings()), _Straight(), needs_map=False)
+    r = Replanner(ReplanSettings(shipped_settings.planner()), _Straight(), needs_map=False)
     r.world = _World()
     r.request(1, (0.0, 0.0, -1.5), (12.0, 0.0, -1.5))
     r.step(0.0)

@@ -2,7 +2,7 @@
 
 Pass-through (range limits), voxel grid and statistical outlier removal on the full frame, as
 a point-cloud library does it. open3d is imported inside the functions: the daemon on the
-drone does not need it (it is in the `sim` extra).
+drone does not need it (it is in the `sim` extra), and this module is not in the package.
 """
 
 from __future__ import annotations
@@ -12,11 +12,12 @@ import time
 from typing import Any
 
 import numpy as np
+import shipped_settings
+from synthetic_depth import D435_640, default_scene, noisy_depth, spurious_fraction
 
 from avoidd.geometry import Pose, camera_mount
 from avoidd.sensing.filters import FilterSettings, back_project, process, to_world
 from avoidd.sensing.frame import DepthFrame, Intrinsics
-from avoidd.sensing.synthetic import D435_640, default_scene, noisy_depth, spurious_fraction
 
 __all__ = ["compare_on_synthetic", "open3d_baseline"]
 
@@ -42,7 +43,7 @@ def compare_on_synthetic(seed: int = 0, repeats: int = 20,
 
     Spurious = share of output points more than 0.3 m from every true surface.
     """
-    settings = settings or FilterSettings()
+    settings = settings or shipped_settings.filters()
     depth = noisy_depth(D435_640, seed=seed)
     frame = DepthFrame.checked(depth, D435_640, 0.0, 0)
     body = Pose.from_euler((0.0, 0.0, -3.0), 0.0, 0.0, 0.0)  # 3 m up: no ground filtering
