@@ -248,6 +248,10 @@ def _summary(results: list[RunResult]) -> dict:
         # before its closest approach counts as infinite (see avoidd.sim.reaction).
         "reaction_p95_ms": _p95_or_none([x for r in ours for x in r.reactions_ms]),
         "movers_met": sum(len(r.reactions_ms) for r in ours),
+        # Movers touched that the camera had in view within 2 s before, and that it had not
+        # (they came from behind or beside: avoidd.sim.reaction.unseen_contacts).
+        "mover_contacts_seen": sum(r.contacts_seen for r in ours),
+        "mover_contacts_unseen": sum(r.contacts_unseen for r in ours),
         "path_ratio_median": round(median([r.path_ratio for r in ours]), 3),
         "mission_s_median": round(median([r.mission_s for r in ours]), 2),
         "thesis_runs": len(thesis),
@@ -273,6 +277,8 @@ def _group_figures(runs: list[RunResult]) -> dict:
         "mission_s_median": round(median([r.mission_s for r in runs]), 2),
         "replan_p95_ms": round(p95([x for r in runs for x in r.latencies_ms]), 1),
         "reaction_p95_ms": _p95_or_none([x for r in runs for x in r.reactions_ms]),
+        "mover_contacts_seen": sum(r.contacts_seen for r in runs),
+        "mover_contacts_unseen": sum(r.contacts_unseen for r in runs),
     }
 
 

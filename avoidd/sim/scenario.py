@@ -30,7 +30,7 @@ from avoidd.sim.assessment import clearance, track_length_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world
 from avoidd.sim.options import SimOptions
-from avoidd.sim.reaction import reaction_times_s
+from avoidd.sim.reaction import reaction_times_s, unseen_contacts
 from avoidd.sim.route import mission_route
 from avoidd.sim.track import TrackSample
 from avoidd.sim.world import World
@@ -96,6 +96,9 @@ class RunResult:
     latencies_ms: list[float]
     brake_latencies_ms: list[float]
     reactions_ms: list[float]  # to movers that came close (avoidd.sim.reaction)
+    # Movers touched that the camera had in view shortly before, and that it had not.
+    contacts_seen: int = 0
+    contacts_unseen: int = 0
     cpu_s: float
     wall_s: float
     sim_s: float
@@ -237,17 +240,25 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     log = flight.companion.sequencer.log
     replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed", "escape")]
     cam = config.camera
+    fov = (math.atan2(cam.width / 2, cam.fx), math.atan2(cam.height / 2, cam.fy))
     reactions = reaction_times_s(
-        track, world, sorted(log.brakes_s + replans_s), config.perception.max_depth_m,
-        (math.atan2(cam.width / 2, cam.fx), math.atan2(cam.height / 2, cam.fy)),
+        track, world, sorted(log.brakes_s + replans_s), config.perception.max_depth_m, fov,
         airframe_half_m(config)[1])
+    contacts = (0, 0)
+    if seen.collided and world.spec.moving:
+        half = np.asarray(airframe_half_m(config), float)
+        contacts = unseen_contacts(
+            track, world, lambda s, name: world.mover_clearance(
+                np.array([s.north_m, s.east_m, s.down_m]), half, s.yaw_rad, s.t_s, name),
+            config.perception.max_depth_m, fov)
     return RunResult(
         scenario=scenario, finished=not error, collided=seen.collided,
         min_clearance_m=seen.min_m, flown_m=flown_m, optimum_m=optimum_m,
         mission_s=mission_s, replans=log.replans, failures=log.failures,
         latencies_ms=[x * 1000.0 for x in log.latencies_s],
         brake_latencies_ms=[x * 1000.0 for x in log.brake_latencies_s],
-        reactions_ms=[x * 1000.0 for x in reactions], cpu_s=cpu_s, wall_s=wall_s,
+        reactions_ms=[x * 1000.0 for x in reactions], contacts_seen=contacts[0],
+        contacts_unseen=contacts[1], cpu_s=cpu_s, wall_s=wall_s,
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
         waypoints=legs, optimum_points=optimum_points, world=world, error=error)
 

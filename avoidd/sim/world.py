@@ -178,6 +178,18 @@ class World:
             best = min(best, d)
         return float(best)
 
+    def mover_clearance(self, center_ned: np.ndarray, half_extents_m: np.ndarray,
+                        yaw_rad: float, t_s: float, name: str) -> float:
+        """As `box_clearance`, against the moving obstacle `name` alone."""
+        drone = fcl.CollisionObject(fcl.Box(*(2.0 * np.asarray(half_extents_m, float))),
+                                    fcl.Transform(rotation_from_euler(0.0, 0.0, yaw_rad),
+                                                  np.asarray(center_ned, float)))
+        k = [m.name for m in self.spec.moving].index(name)
+        solid, offset = self._moving[k], self._offsets(t_s)[k]
+        solid.collision.setTransform(fcl.Transform(solid.rotation, solid.translation + offset))
+        request = fcl.DistanceRequest(enable_signed_distance=True)
+        return float(fcl.distance(drone, solid.collision, request, fcl.DistanceResult()))
+
     # --- plots -----------------------------------------------------------------------------
     def outlines_at(self, t_s: float) -> list[np.ndarray]:
         """Top-down (north, east) polygon of every obstacle at t_s: static first, then moving

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import math
 
-from avoidd.sim.reaction import reaction_times_s
+import numpy as np
+
+from avoidd.sim.reaction import reaction_times_s, unseen_contacts
 from avoidd.sim.track import TrackSample
 from avoidd.sim.world import World
 from avoidd.sim.world_file import parse_world_text
@@ -44,3 +46,22 @@ def test_a_crossing_person_counts_from_coming_into_view():
 def test_a_mover_that_stays_far_needs_no_reaction():
     world = _world("[[8.0, 6.0, -0.9], [8.0, 9.0, -0.9]]", 1.0)
     assert reaction_times_s(_track(), world, [], 5.0, FOV, 0.3) == []
+
+
+def _clearance_of(world: World):
+    half = np.array([0.3, 0.3, 0.15])
+    return lambda s, name: world.mover_clearance(
+        np.array([s.north_m, s.east_m, s.down_m]), half, s.yaw_rad, s.t_s, name)
+
+
+def test_a_contact_counts_as_seen_only_if_the_camera_had_the_mover_in_view_before():
+    # Met at north 8 m at 4 s, crossing from the west: in view for seconds before.
+    ahead = _world("[[8.0, -4.0, -0.9], [8.0, 4.0, -0.9]]", 1.0)
+    assert unseen_contacts(_track(), ahead, _clearance_of(ahead), 5.0, FOV) == (1, 0)
+    # Overtaking it from behind at 3 m/s along the vehicle's line: it meets the vehicle
+    # (north 2 t) from behind and was never in front of the camera.
+    behind = _world("[[-4.0, 0.0, -0.9], [20.0, 0.0, -0.9]]", 3.0)
+    assert unseen_contacts(_track(), behind, _clearance_of(behind), 5.0, FOV) == (0, 1)
+    # One that never touches counts neither way.
+    far = _world("[[8.0, 6.0, -0.9], [8.0, 9.0, -0.9]]", 1.0)
+    assert unseen_contacts(_track(), far, _clearance_of(far), 5.0, FOV) == (0, 0)
