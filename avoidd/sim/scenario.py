@@ -97,8 +97,8 @@ class RunResult:
     brake_latencies_ms: list[float]
     reactions_ms: list[float]  # to movers that came close (avoidd.sim.reaction)
     # Movers touched that the camera had in view shortly before, and that it had not.
-    contacts_seen: int = 0
-    contacts_unseen: int = 0
+    contacts_seen: int
+    contacts_unseen: int
     cpu_s: float
     wall_s: float
     sim_s: float
