@@ -24,6 +24,7 @@ from avoidd.mavlink.session import (
     ParamValue,
     SessionSettings,
 )
+from avoidd.mission.ports import FlightObserver
 from avoidd.mission.sequencer import MissionSequencer, Phase
 from avoidd.perception.backstop import ObstacleSectors
 from avoidd.perception.pose_ring import PoseSample
@@ -65,16 +66,18 @@ class PoseSink(Protocol):
 class Companion:
     def __init__(self, config: Config, now: float, poses: PoseSink | None = None,
                  planning: PlanningPort | None = None,
-                 session: SessionSettings | None = None) -> None:
+                 session: SessionSettings | None = None,
+                 observer: FlightObserver | None = None) -> None:
         """`planning`: where paths come from; inline (in this process) unless given, which
         suits tests and the in-memory simulator; the daemon passes its planner process.
         `session`: derived from `config` unless given (the daemon derives it before anything
-        starts, so a bad signing key file stops start-up, and reads that file once)."""
+        starts, so a bad signing key file stops start-up, and reads that file once).
+        `observer`: told what planning did in flight (the simulator's reports keep it)."""
         self.config = config
         self.session = CompanionSession(session or session_settings(config), now)
         self.planning = planning or InlinePlanning(make_replanner(config))
         self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
-                                          self.session)
+                                          self.session, observer)
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
         self._next_tick_s = now
         self.last_tick_s: float | None = None
@@ -134,7 +137,7 @@ class Companion:
         if now >= self._next_tick_s or self.planning.ready(now):
             self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
             self.last_tick_s = now
-            self.sequencer.link_rtt_s = self.session.timesync.rtt_s
+            self.sequencer.flight.link_rtt_s = self.session.timesync.rtt_s
             self._act(self._assess(now), now)
         out = self.session.poll(now)
         self._handle_events(now)

@@ -16,7 +16,7 @@ from avoidd.geometry import Pose, camera_mount
 from avoidd.mapping.settings import MapSettings
 from avoidd.mavlink.session import SessionSettings
 from avoidd.mavlink.signing import KeyFileError, SigningSettings, read_key_file, timestamp_of
-from avoidd.mission.sequencer import SequencerSettings
+from avoidd.mission.settings import SequencerSettings
 from avoidd.planning.compute import WallMeter
 from avoidd.planning.registry import make_planner, planner_kind
 from avoidd.planning.replanner import Replanner, ReplanSettings

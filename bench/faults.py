@@ -228,7 +228,7 @@ def _restart_daemon(ctx: Context) -> None:
     planning = InlinePlanning(make_replanner(ctx.config, meter), simulate_compute=True,
                               now=h.now)
     onboard = OnboardPerception(ctx.config, f.world, f.sim, planning, CAMERA_FPS, ctx.seed + 1)
-    companion = Companion(ctx.config, h.now, onboard.poses, planning)
+    companion = Companion(ctx.config, h.now, onboard.poses, planning, observer=f.log)
     h.add_ticker(onboard.tick)
     h.add_ticker(lambda now: _report_perception(onboard, companion))
     h.attach(companion)
@@ -341,7 +341,7 @@ def judge(fault: Fault, ctx: Context, items: list[MissionItem], onset: float | N
     options = f.sim.options
     samples = ctx.monitor.samples
     seen = clearance(f.sim.track, f.world, airframe_half_m(config))
-    deviation = _max_deviation(samples, mission_route(items, options.home), ctx.companions)
+    deviation = _max_deviation(samples, mission_route(items, options.home), f.log.paths)
     top = max((s.speed_m_s for s in samples if s.flying), default=0.0)
     travel = bound = safe = None
     safe_by = "-"
@@ -410,11 +410,12 @@ def _fly_through_safe(samples: list[Sample]) -> tuple[float | None, str]:
     return (None, "never") if began is not None else worst
 
 
-def _max_deviation(samples: list[Sample], route: list, companions: list[Companion]) -> float:
+def _max_deviation(samples: list[Sample], route: list,
+                   planned: list[tuple[float, tuple, str]]) -> float:
     """The largest distance of the true position, in the air, from the mission route and
     every path planned up to then."""
-    paths = sorted(((t, np.asarray(points, float)) for c in companions
-                    for t, points, _ in c.sequencer.log.paths), key=lambda p: p[0])
+    paths = sorted(((t, np.asarray(points, float)) for t, points, _ in planned),
+                   key=lambda p: p[0])
     shapes = [np.asarray(route, float)]
     worst, k = 0.0, 0
     for s in samples[::5]:

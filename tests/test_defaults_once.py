@@ -35,7 +35,7 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "avoidd"
 SKIPPED = ("config.py", "sim/")
 # Classes whose defaults stay for now, by module:class, with why.
 OWED = {
-    "avoidd.mission.sequencer:SequencerSettings": "sequencer.py is being split meanwhile",
+    "avoidd.mission.settings:SequencerSettings": "the sequencer tests build them bare",
     "avoidd.planning.replanner:ReplanSettings": "replanner.py is being changed meanwhile",
     "avoidd.guidance.path_follower:FollowerLimits": "guidance/ is being changed meanwhile",
 }

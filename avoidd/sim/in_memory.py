@@ -11,10 +11,11 @@ from avoidd.companion import Companion
 from avoidd.config import Config, default_config
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
-from avoidd.mission.sequencer import NO_WAY_FOUND
+from avoidd.mission.leg_flight import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
 from avoidd.planning.service import InlinePlanning
 from avoidd.settings_from_config import make_replanner
+from avoidd.sim.flight_log import FlightLog
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.harness import Harness, Pipe
 from avoidd.sim.onboard import OnboardPerception
@@ -41,6 +42,7 @@ class Flight:
     items: list[MissionItem] = field(default_factory=list)
     world: World | None = None
     onboard: OnboardPerception | None = None
+    log: FlightLog = field(default_factory=FlightLog)  # what planning did, for reports
 
     def texts(self) -> list[str]:
         """avoidd's STATUSTEXTs as the ground station received them."""
@@ -116,15 +118,16 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
     sim = SimVehicle(options or SimOptions(ekf_ready_s=2.0))
     harness = Harness(sim, step_s=0.01)
     onboard = None
+    log = FlightLog()
     if world is None:
-        companion = Companion(blind_config(config), harness.now)
+        companion = Companion(blind_config(config), harness.now, observer=log)
     else:
         config = config or default_config()
         seed = sim.options.seed
         meter = make_meter(compute, seed=seed + 1)
         planning = InlinePlanning(make_replanner(config, meter), simulate_compute=True)
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
-        companion = Companion(config, harness.now, onboard.poses, planning)
+        companion = Companion(config, harness.now, onboard.poses, planning, observer=log)
         harness.add_ticker(onboard.tick)
         harness.add_ticker(lambda now: _report_perception(onboard, companion))
     gcs = GroundStation(now=harness.now, signing_key=sim.options.signing_key)
@@ -132,7 +135,8 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
     harness.attach(gcs)
     if not harness.run_until(lambda: companion.link_up and gcs.vehicle_mode is not None, 5):
         raise FlightError("the daemon never heard the vehicle")
-    return Flight(harness, sim, companion, gcs, channel, world=world, onboard=onboard)
+    return Flight(harness, sim, companion, gcs, channel, world=world, onboard=onboard,
+                  log=log)
 
 
 def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:

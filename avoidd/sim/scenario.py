@@ -234,7 +234,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     except ValueError:
         optimum_m, optimum_points = math.nan, []
     flown_m, mission_s = flown(track, legs)
-    log = flight.companion.sequencer.log
+    log = flight.log
     replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed", "escape")]
     cam = config.camera
     reactions = reaction_times_s(

@@ -90,7 +90,7 @@ def test_an_obstacle_that_appears_across_the_path_forces_a_replan_and_a_detour(t
     - {type: box, center_ned: [9.0, 0.0, -1.5], size_m: [0.4, 4.0, 3.0], yaw_deg: 0}
     """, tmp_path)
     f = _fly(world, _items([(16.0, 0.0)], 2.0))
-    log = f.companion.sequencer.log
+    log = f.log
     assert log.replans >= 1 and any(reason == "blocked" for _, _, reason in log.paths)
     first = log.paths[0][1]
     assert max(abs(p[1]) for p in first) < 0.5  # the first plan went straight
@@ -117,7 +117,7 @@ def test_velocity_targets_fly_the_detour_and_reach_the_waypoint(tmp_path):
     # The path went as velocity targets with a yaw; position targets only held still.
     assert sum(sp.type_mask == MASK_VELOCITY_YAW for sp in sent) > len(sent) / 2
     assert all(sp.velocity_ned == (0.0, 0.0, 0.0) for sp in sent if sp.position_ned)
-    log = f.companion.sequencer.log
+    log = f.log
     assert log.replans >= 1 and any(reason == "blocked" for _, _, reason in log.paths)
     assert "avoidd: item 2 reached" in f.texts(), f.texts()
     assert f.misses()[-1] < 0.5, f.misses()
@@ -136,14 +136,14 @@ def test_an_unreachable_goal_holds_with_a_statustext_and_no_crash(tmp_path):
     told = next(t for t, *_, text in f.gcs.statustexts if "no path" in text)
     assert any("no path" in t and "holding" in t for t in f.texts()), f.texts()
     # It holds facing the goal, so the camera looks at what stands in the way.
-    hold = f.companion.sequencer.last_setpoint
+    hold = f.companion.sequencer.flight.last_setpoint
     north, east, _ = hold.position_ned
     assert hold.velocity_ned == (0.0, 0.0, 0.0)
     assert math.isclose(hold.yaw_rad, math.atan2(0.0 - east, 12.0 - north), abs_tol=0.01)
     f.harness.run_for(6.0)
     # Until a retry finds a path again (the room's far side may still be unseen), the
     # vehicle brakes: it never speeds up, and given the time it comes to a stop.
-    again = min((t for t, _, _ in f.companion.sequencer.log.paths if t > told), default=math.inf)
+    again = min((t for t, _, _ in f.log.paths if t > told), default=math.inf)
     held = [s for s in f.sim.track if told <= s.t_s < again]
     speeds = [math.hypot(s.vn_m_s, s.ve_m_s) for s in held]
     assert held and max(speeds) <= speeds[0] + 0.2, speeds
@@ -183,7 +183,7 @@ def test_a_leg_that_gets_no_closer_gives_up_holds_and_tells_the_pilot(tmp_path):
     spread = max(math.dist((a.north_m, a.east_m), (settled[0].north_m, settled[0].east_m))
                  for a in settled)
     assert spread < 0.5  # it stays where it gave up
-    plans = [t for t, _, _ in f.companion.sequencer.log.paths if t > told + 0.5]
+    plans = [t for t, _, _ in f.log.paths if t > told + 0.5]
     assert not plans  # and plans no more
     seen = clearance(f.sim.track, world, airframe_half_m(default_config()))
     assert seen.min_m >= MARGIN_M

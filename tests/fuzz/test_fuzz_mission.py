@@ -26,7 +26,8 @@ from avoidd.mavlink.vehicle_state import (
     Stamped,
     VehicleState,
 )
-from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
+from avoidd.mission.sequencer import MissionSequencer, Phase
+from avoidd.mission.settings import SequencerSettings
 from avoidd.mission.steps import (
     MAX_ALTITUDE_M,
     ChangeSpeed,
@@ -534,7 +535,7 @@ def test_speed_changes_between_skips_are_summed_up() -> None:
     speeds = [MissionItem(i, mavlink.MAV_FRAME_MISSION, SPEED, 1, float(i)) for i in range(1, 6)]
     seq, port = hold_through([MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP), *speeds], ticks=2)
     assert "2 more items up to item 5 done (0 skipped), speed 5.0 m/s" in port.texts
-    assert seq.speed_m_s == 5.0
+    assert seq.flight.speed_m_s == 5.0
 
 
 @pytest.mark.parametrize("seqs, problem", [

@@ -14,7 +14,8 @@ from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.fence import autopilot_fence
 from avoidd.mavlink.session import _plan_of
 from avoidd.mavlink.setpoints import Setpoint
-from avoidd.mission.sequencer import MissionSequencer, SequencerSettings
+from avoidd.mission.sequencer import MissionSequencer
+from avoidd.mission.settings import SequencerSettings
 from avoidd.mission.steps import Bounds, MissionError, Takeoff, Waypoint, check_bounds
 from avoidd.sim.crafted import home_item, item_at, takeoff_item
 from avoidd.sim.in_memory import make_flight
@@ -75,8 +76,8 @@ def test_every_setpoint_stays_inside_the_fence_and_the_ceiling():
     seq = MissionSequencer(SequencerSettings(fence_radius_m=100.0, ceiling_m=30.0), None, port)
     seq._home_ned = (0.0, 0.0, -1.0)
     seq.set_autopilot_fence(80.0, None)  # the tighter one wins
-    seq._send(Setpoint((300.0, 400.0, -200.0), (3.0, 0.0, 0.0)), 0.0)
-    seq._send(Setpoint((10.0, 0.0, -5.0), (3.0, 0.0, 0.0)), 0.1)
+    seq.flight.send(Setpoint((300.0, 400.0, -200.0), (3.0, 0.0, 0.0)), 0.0)
+    seq.flight.send(Setpoint((10.0, 0.0, -5.0), (3.0, 0.0, 0.0)), 0.1)
     north, east, down = port.setpoints[0].position_ned
     assert math.hypot(north, east) == pytest.approx(80.0)
     assert down == pytest.approx(-31.0)

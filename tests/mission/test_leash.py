@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import pytest
 
-from avoidd.mission.sequencer import _Progress
+from avoidd.mission.leash import Progress
 
 GOAL = (20.0, 0.0, -2.0)
 
 
-def _walk(points: list[tuple[float, float]], dt_s: float = 1.0) -> _Progress:
+def _walk(points: list[tuple[float, float]], dt_s: float = 1.0) -> Progress:
     """A leg from the origin toward GOAL through `points` (north, east), one a second."""
-    p = _Progress(straight_m=20.0, best_m=20.0, best_s=0.0, last=(0.0, 0.0, -2.0))
+    p = Progress(straight_m=20.0, best_m=20.0, best_s=0.0, last=(0.0, 0.0, -2.0))
     for k, (n, e) in enumerate(points, start=1):
         p.update((n, e, -2.0), GOAL, k * dt_s)
     return p
