@@ -12,7 +12,8 @@ import platform
 import fcl
 import numpy as np
 
-from avoidd.mapping.snapshot import OT_DATA_MARKER, MapSnapshot
+from avoidd.mapping.leaves_stream import OT_DATA_MARKER
+from avoidd.mapping.snapshot import MapSnapshot
 
 # Whether C `char` is unsigned here, as fcl's binding converts the stream to vector<char>:
 # unsigned on Linux on ARM, POWER and s390, signed on x86 and on Apple's arm64. A wrong guess

@@ -13,9 +13,6 @@ import octomap
 
 from avoidd.mapping.leaves import occupied_centres
 
-# Where an OcTree stream's header ends and its node data starts (octomap's write()).
-OT_DATA_MARKER = b"\ndata\n"
-
 
 @dataclass(frozen=True)
 class MapSnapshot:

@@ -5,8 +5,8 @@ or octomap calls from Python cannot keep up. So each map update rasterises the t
 grids whose cell says whether a drone box centred *anywhere* in it is safe: one over the
 state box (the box touches an occupied voxel), one over the cube around the vehicle (it
 touches an unknown one). A state check is then an array lookup, vectorised over whole
-segments. The leaves come from parsing octomap's `write()` stream in numpy: octomap's
-Python getters alone would cost 20 ms on a 50k-leaf map.
+segments. The leaves come from parsing octomap's `write()` stream in numpy
+(avoidd.mapping.leaves_stream), the grids from dilating them (avoidd.planning.dilation).
 
 Conservative by construction: touching a voxel counts, a cell is blocked if a box centred
 anywhere in it (or half a motion-check step beyond) would touch, so states between the
@@ -48,23 +48,21 @@ import numpy as np
 import octomap
 
 from avoidd.geometry import NED
-from avoidd.mapping.snapshot import OT_DATA_MARKER, MapExport
+from avoidd.mapping.leaves_stream import Leaves, parse_leaves
+from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.compute import WallMeter
+from avoidd.planning.dilation import (
+    dilate26,
+    dilate_box,
+    dilate_round,
+    disc_rectangles,
+    reach_cells,
+)
 
 # Edge of the blocks (in cells) the reachability flood fill works on.
 _COARSE_CELLS = 4
 _OWN_REACH_M = 0.3
 _PAD_CELLS = 1  # see CollisionWorld.padded
-# Leaves this many voxels wide or more are rasterised by slicing, smaller ones by index.
-_SLICE_FROM = 8
-_OT_HEADER = b"# Octomap OcTree file"
-_RECORD = np.dtype([("v", "<f4"), ("m", "u1")])
-_KEY_ORIGIN = 1 << 15  # octomap's key of voxel index 0
-_POPCOUNT = np.array([bin(m).count("1") for m in range(256)], dtype=np.int64)
-_NTH_BIT = np.array([([b for b in range(8) if m >> b & 1] + [0] * 8)[:8] for m in range(256)],
-                    dtype=np.int64)
-_PACKED_BIT = np.array([(b & 1) << 32 | (b >> 1 & 1) << 16 | (b >> 2 & 1) for b in range(8)],
-                       dtype=np.int64)
 # Headings in radians (mod pi: the box is symmetric) a state with none given is tried at,
 # and the index of "every heading" after them in `surely_valid_blocks`.
 SOME_HEADINGS = np.radians([0.0, 45.0, 90.0, 135.0])
@@ -145,180 +143,6 @@ class _Grid:
         return outside
 
 
-def _reach(half_extents: np.ndarray, res: float) -> np.ndarray:
-    """Voxels a box centred anywhere in a cell can touch lie within this many cells."""
-    return np.floor(half_extents / res + 1e-9).astype(np.int64) + 1
-
-
-def _window_any(x: np.ndarray, width: int, axis: int) -> np.ndarray:
-    """out[i] = any(x[i:i + width]) along `axis` (the axis shrinks by width - 1), by doubling
-    windows: log2(width) ORs instead of width."""
-
-    def part(a: np.ndarray, start: int, stop: int | None) -> np.ndarray:
-        index = [slice(None)] * a.ndim
-        index[axis] = slice(start, stop)
-        return a[tuple(index)]
-
-    span = 1
-    while 2 * span <= width:
-        x = part(x, 0, -span) | part(x, span, None)
-        span *= 2
-    if span < width:
-        d = width - span
-        x = part(x, 0, -d) | part(x, d, None)
-    return x
-
-
-def _dilate_valid(mask: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """True where a box of `reach` cells either side holds a True; the result is 2 * reach
-    smaller per axis (only cells whose whole neighbourhood is in `mask`)."""
-    for axis, r in enumerate(reach):
-        if r > 0:
-            mask = _window_any(mask, 2 * int(r) + 1, axis)
-    return mask
-
-
-@lru_cache(maxsize=32)
-def _disc_rectangles(radius_cells: float, reach: int) -> tuple[tuple[int, int], ...]:
-    """The voxels a disc of `radius_cells` centred anywhere in a cell can touch, as a union
-    of centred rectangles (half widths across x and y): offset (i, j) is touched when the
-    gap between the cell and that voxel, max(0, |i| - 1) and max(0, |j| - 1) cells, is
-    within the radius. Each rectangle dilates in two separable passes."""
-    def gap(k: int) -> int:
-        return max(0, k - 1)
-
-    widths = [max(j for j in range(reach + 1)
-                  if gap(i) ** 2 + gap(j) ** 2 <= radius_cells ** 2 + 1e-9)
-              for i in range(reach + 1)]
-    return tuple((i, w) for i, w in enumerate(widths)
-                 if i == reach or widths[i + 1] < w)
-
-
-def _dilate_round(mask: np.ndarray, radius_cells: float, reach: np.ndarray) -> np.ndarray:
-    """As `_dilate_valid` for an upright cylinder of `radius_cells` across and `reach[2]`
-    cells up and down (reach[0] == reach[1] cells across bound the disc): the footprint of
-    a box that may take any yaw, without the square's corners (a cell less reach on the
-    diagonal, 0.14 m at 45 degrees, for the default drone box)."""
-    r, rz = int(reach[0]), int(reach[2])
-    if rz > 0:
-        mask = _window_any(mask, 2 * rz + 1, 2)
-    n0, n1 = mask.shape[0] - 2 * r, mask.shape[1] - 2 * r
-    out = np.zeros((n0, n1, mask.shape[2]), dtype=bool)
-    for a, w in _disc_rectangles(radius_cells, r):
-        part = _window_any(_window_any(mask, 2 * a + 1, 0), 2 * w + 1, 1) if a or w else mask
-        out |= part[r - a:r - a + n0, r - w:r - w + n1]
-    return out
-
-
-@lru_cache(maxsize=32)
-def _cube_offsets(n: int, shape: tuple[int, ...]) -> np.ndarray:
-    """Flat offsets of the voxels of an n-voxel cube in a C-ordered grid of `shape`."""
-    k = np.arange(n)
-    return ((k[:, None, None] * shape[1] + k[None, :, None]) * shape[2]
-            + k[None, None, :]).reshape(-1)
-
-
-def _ot_leaves(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Leaves of an `OcTree.write()` stream, in numpy alone: first voxel index (M, 3), edge
-    in voxels (M,) and log-odds (M,).
-
-    The stream is the tree in pre-order, 5 bytes a node: float32 log-odds, then a byte whose
-    bit i says child i exists. Fixed-size records parse as one array: a node's subtree ends
-    where the count of pending child slots first drops below its own, its children follow
-    each other from there, and depths and keys add up along parents by pointer jumping
-    (depth <= 16). ~5 ms for 60k nodes, where octomap's Python getters take ~20 ms.
-    """
-    at = data.find(OT_DATA_MARKER)
-    if at < 0 or not data.startswith(_OT_HEADER) or b"\nid OcTree\n" not in data[:at + 1]:
-        raise ValueError("not an octomap OcTree.write() stream")
-    rec = np.frombuffer(data, dtype=_RECORD, offset=at + len(OT_DATA_MARKER))
-    n = len(rec)
-    if n == 0:
-        return np.empty((0, 3), np.int64), np.empty(0, np.int64), np.empty(0, np.float32)
-    mask = rec["m"]
-    c = _POPCOUNT[mask]
-    pending = np.empty(n + 1, np.int64)
-    pending[0] = 0
-    np.cumsum(c - 1, out=pending[1:])
-    pending += 1
-    if pending[-1] != 0 or np.any(pending[:-1] < 1):
-        raise ValueError("truncated or corrupt octree stream")
-    inner = np.flatnonzero(c)
-    if not len(inner):  # the whole tree is one leaf
-        return np.full((1, 3), -_KEY_ORIGIN), np.array([1 << 16]), rec["v"][:1].copy()
-    end = np.arange(1, n + 1)  # a leaf's subtree is itself
-    order = np.argsort(pending.astype(np.int16), kind="stable")
-    keyed = pending[order] * (n + 1) + order
-    q = (pending[inner] - 1) * (n + 1)
-    end[inner] = keyed[np.searchsorted(keyed, q + inner)] - q
-    parent = np.zeros(n, np.int64)
-    rank = np.zeros(n, np.int64)
-    child, owner, left = inner + 1, inner, c[inner]
-    r = 0
-    while len(child):
-        parent[child], rank[child] = owner, r
-        r += 1
-        more = left > r
-        child, owner, left = end[child[more]], owner[more], left[more]
-    # Child offsets packed as x << 32 | y << 16 | z: the shifts and sums never carry.
-    offset = _PACKED_BIT[_NTH_BIT[mask[parent], rank]]
-    compact = np.zeros(n, np.int64)
-    compact[inner] = np.arange(len(inner))
-    up = compact[parent[inner]]
-    depth = np.ones(len(inner), np.int64)
-    depth[0] = 0
-    anc = up
-    for _ in range(4):
-        depth, anc = depth + depth[anc], anc[anc]
-    base = offset[inner] << (16 - depth)
-    base[0] = 0
-    anc = up
-    for _ in range(4):
-        base, anc = base + base[anc], anc[anc]
-    leaf = np.flatnonzero(c == 0)
-    owner = compact[parent[leaf]]
-    leaf_depth = depth[owner] + 1
-    key = base[owner] + (offset[leaf] << (16 - leaf_depth))
-    first = np.stack([key >> 32, (key >> 16) & 0xFFFF, key & 0xFFFF], axis=1) - _KEY_ORIGIN
-    return first, np.left_shift(1, 16 - leaf_depth), rec["v"][leaf]
-
-
-@dataclass(frozen=True, eq=False)
-class _Leaves:
-    """The map's leaves: first voxel index, edge in voxels, occupied."""
-
-    first: np.ndarray
-    size: np.ndarray
-    occupied: np.ndarray
-
-    @classmethod
-    def of(cls, data: bytes, occupancy_thres_log: float) -> _Leaves:
-        first, size, log_odds = _ot_leaves(data)
-        return cls(first, size, log_odds >= occupancy_thres_log)  # as isNodeOccupied
-
-    def rasterise(self, k_lo: np.ndarray, k_hi: np.ndarray, only_occupied: bool) -> np.ndarray:
-        """Voxels k_lo..k_hi (inclusive) that a leaf covers, as a grid."""
-        shape = tuple(int(v) for v in k_hi - k_lo + 1)
-        grid = np.zeros(shape, dtype=bool)
-        f, n = self.first - k_lo, self.size
-        keep = self.occupied.copy() if only_occupied else np.ones(len(n), dtype=bool)
-        for axis in range(3):  # per column: 4x faster than on the (M, 3) array
-            keep &= (f[:, axis] < shape[axis]) & (f[:, axis] + n > 0)
-        f, n = f[keep], n[keep]
-        whole = np.ones(len(n), dtype=bool)
-        for axis in range(3):
-            whole &= (f[:, axis] >= 0) & (f[:, axis] + n <= shape[axis])
-        whole &= n < _SLICE_FROM
-        flat = grid.reshape(-1)
-        start = f @ np.array([shape[1] * shape[2], shape[2], 1])
-        for size in np.unique(n[whole]):
-            at = start[whole & (n == size)]
-            flat[(at[:, None] + _cube_offsets(int(size), shape)[None]).reshape(-1)] = True
-        dims = np.array(shape)
-        for a, size in zip(f[~whole], n[~whole]):  # big, or across the edge: few
-            lo, hi = np.maximum(a, 0), np.minimum(a + size, dims)
-            grid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
-        return grid
 
 
 @dataclass(frozen=True, eq=False)
@@ -379,11 +203,6 @@ def _columns(seen_free: np.ndarray, c_lo: np.ndarray, res: float) -> _Columns:
     return _Columns(c_lo[:2].copy(), top, bottom, res)
 
 
-def parse_leaves(export: MapExport) -> _Leaves:
-    """An export's leaves (first voxel index, edge in voxels, occupied), parsed once for
-    whoever needs them besides the world (the mover tracker)."""
-    return _Leaves.of(export.data, 0.0)
-
 
 @lru_cache(maxsize=8)
 def _lattice(radius_m: float, res: float) -> np.ndarray:
@@ -416,18 +235,6 @@ def headings_of(directions: np.ndarray) -> np.ndarray:
     h[horizontal <= _MIN_HORIZONTAL * np.hypot(horizontal, d[:, 2])] = np.nan
     return h
 
-
-def _dilate26(x: np.ndarray) -> np.ndarray:
-    """x grown by one cell to all 26 neighbours."""
-    for axis in range(3):
-        y = x.copy()
-        a = [slice(None)] * 3
-        b = [slice(None)] * 3
-        a[axis], b[axis] = slice(1, None), slice(None, -1)
-        y[tuple(a)] |= x[tuple(b)]
-        y[tuple(b)] |= x[tuple(a)]
-        x = y
-    return x
 
 
 class CollisionWorld:
@@ -471,7 +278,7 @@ class CollisionWorld:
         own, without margin, is enough) must touch only seen-free voxels."""
         if not math.isclose(tree.getResolution(), resolution_m):
             raise ValueError(f"tree resolution {tree.getResolution()} != {resolution_m}")
-        leaves = _Leaves.of(tree.write(), tree.getOccupancyThresLog())
+        leaves = Leaves.of(tree.write(), tree.getOccupancyThresLog())
         return cls._build(leaves, resolution_m=resolution_m, bounds=bounds,
                           half_extents=half_extents, near_center=near_center,
                           near_radius_m=near_radius_m, near_half_extents=near_half_extents,
@@ -479,7 +286,7 @@ class CollisionWorld:
                           **footprint)
 
     @classmethod
-    def from_export(cls, export: MapExport, leaves: _Leaves | None = None,
+    def from_export(cls, export: MapExport, leaves: Leaves | None = None,
                     **kwargs) -> CollisionWorld:
         """As `from_tree`, straight from the export's bytes (no tree is read), or from its
         `leaves` already parsed (`parse_leaves`). The stream holds no occupancy threshold:
@@ -489,7 +296,7 @@ class CollisionWorld:
                           **kwargs)
 
     @classmethod
-    def _build(cls, leaves: _Leaves, *, resolution_m: float, bounds: Bounds,
+    def _build(cls, leaves: Leaves, *, resolution_m: float, bounds: Bounds,
                half_extents: np.ndarray | tuple[float, float, float],
                near_center: NED | np.ndarray | None = None, near_radius_m: float = 0.0,
                near_half_extents: np.ndarray | tuple[float, float, float] | None = None,
@@ -515,16 +322,16 @@ class CollisionWorld:
             h = np.array([radius_m, radius_m, h[2]])
             round_xy = True
         # Half a check step more: a state between two samples of a checked motion is covered.
-        reach = _reach(h + check_step_m / 2, res)
+        reach = reach_cells(h + check_step_m / 2, res)
         c_lo = np.floor(bounds.lo / res).astype(np.int64)
         c_hi = np.floor(bounds.hi / res).astype(np.int64)
         occupied = leaves.rasterise(c_lo - reach, c_hi + reach, only_occupied=True)
         if round_xy:
             radius = (h[0] + check_step_m / 2) / res
-            blocked = _Grid(_dilate_round(occupied, radius, reach), c_lo)
-            meter.cells += occupied.size * len(_disc_rectangles(radius, int(reach[0])))
+            blocked = _Grid(dilate_round(occupied, radius, reach), c_lo)
+            meter.cells += occupied.size * len(disc_rectangles(radius, int(reach[0])))
         else:
-            blocked = _Grid(_dilate_valid(occupied, reach), c_lo)
+            blocked = _Grid(dilate_box(occupied, reach), c_lo)
             meter.cells += occupied.size
         meter.leaves += len(leaves.occupied)
         near = None
@@ -537,7 +344,7 @@ class CollisionWorld:
                 n_lo, n_hi = c_lo, c_hi
             n_hi = np.maximum(n_hi, n_lo - 1)  # an empty grid when the vehicle is far outside
             hn = h if near_half_extents is None else np.asarray(near_half_extents, float)
-            reach_n = _reach(hn.reshape(3) + check_step_m / 2, res)
+            reach_n = reach_cells(hn.reshape(3) + check_step_m / 2, res)
             u_lo = n_lo - reach_n
             known = leaves.rasterise(u_lo, n_hi + reach_n, only_occupied=False)
             # Every voxel the box can touch within _OWN_REACH_M of the vehicle's cell: the
@@ -548,7 +355,7 @@ class CollisionWorld:
             b_lo = np.maximum(here - own - u_lo, 0)
             b_hi = np.maximum(here + own - u_lo + 1, 0)
             known[b_lo[0]:b_hi[0], b_lo[1]:b_hi[1], b_lo[2]:b_hi[2]] = True
-            near = _Grid(~_dilate_valid(~known, reach_n), n_lo)
+            near = _Grid(~dilate_box(~known, reach_n), n_lo)
             meter.cells += known.size
             if band_down_m is not None:
                 n = c_hi - c_lo + 1
@@ -598,7 +405,7 @@ class CollisionWorld:
         world). Built on first use; the near rule is the same."""
         if self._padded is None:
             grid = self._blocked
-            grown = _dilate_valid(np.pad(grid.cells, _PAD_CELLS, constant_values=True),
+            grown = dilate_box(np.pad(grid.cells, _PAD_CELLS, constant_values=True),
                                   np.full(3, _PAD_CELLS))
             self.meter.cells += grown.size
             world = copy.copy(self)
@@ -1014,7 +821,7 @@ class CollisionWorld:
         reached[ends[0]] = True
         count = 1
         while not reached[ends[1]]:
-            reached |= _dilate26(reached) & coarse
+            reached |= dilate26(reached) & coarse
             self.meter.cells += coarse.size
             grown = int(np.count_nonzero(reached))
             if grown == count:

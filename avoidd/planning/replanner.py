@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avoidd.mapping.leaves_stream import parse_leaves
 from avoidd.mapping.movers import MoverTracker
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED, Path, Planner, PlanningFailure
-from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld, parse_leaves
+from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld
 from avoidd.planning.compute import WallMeter
 from avoidd.planning.mover_sweeps import Sweeps
 from avoidd.planning.polyline import cut, length, point_at, project

@@ -25,8 +25,9 @@ from planning_scenes import (
 )
 
 from avoidd.mapping.keys import box_key_range, box_voxel_centres
+from avoidd.mapping.leaves_stream import stream_leaves
 from avoidd.mapping.occupancy import Occupancy
-from avoidd.planning.collision import Bounds, CollisionWorld, _ot_leaves
+from avoidd.planning.collision import Bounds, CollisionWorld
 
 START = (0.0, 0.0, -1.5)
 DRONE_HALF = np.array(SETTINGS.box_size_m) / 2
@@ -55,13 +56,13 @@ def _leaf_rows(tree: octomap.OcTree) -> list[tuple]:
 def test_the_stream_parser_finds_exactly_the_trees_leaves(dense):
     m, export, _ = dense
     for tree in (m.tree, wall_with_gap()):
-        first, size, log_odds = _ot_leaves(tree.write())
+        first, size, log_odds = stream_leaves(tree.write())
         parsed = sorted(zip(*first.T.tolist(), size.tolist(), (log_odds >= 0).tolist()))
         assert parsed == _leaf_rows(tree)
     empty = octomap.OcTree(RES)
-    assert len(_ot_leaves(empty.write())[0]) == 0
+    assert len(stream_leaves(empty.write())[0]) == 0
     with pytest.raises(ValueError):
-        _ot_leaves(empty.writeBinary())
+        stream_leaves(empty.writeBinary())
 
 
 def test_build_time_on_the_dense_field(dense):
