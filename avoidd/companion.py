@@ -229,7 +229,8 @@ class Companion:
         return assess(inputs, self.health_limits)
 
     def _act(self, health: Health, now: float) -> None:
-        """The one place health turns into behaviour: fly, hold, or send nothing."""
+        """The health verdict acted on: fly the mission, hold, or send nothing; it also
+        restarts a planner that stopped answering and tells the pilot what changed."""
         was = self.health
         self.health = health
         self.session.system_status = health.system_status

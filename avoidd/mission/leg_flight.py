@@ -3,8 +3,9 @@ answers to a follower, the speed it flies at (the mission's, capped on a slow li
 movers are about), the setpoints streamed (inside the fence; as velocities for target
 "velocity"), the hold while there is no path, and the leash (avoidd.mission.leash).
 
-`LegFlight._apply` is where planning results become vehicle behaviour. Which leg to fly, and
-what the mission does once it is reached, is the step machine's (avoidd.mission.sequencer).
+`LegFlight._apply` is where planning results become vehicle behaviour (failures, of every
+kind, in `_on_planning_failure`). Which leg to fly, and what the mission does once it is
+reached, is the step machine's (avoidd.mission.sequencer).
 """
 
 from __future__ import annotations
@@ -213,7 +214,8 @@ class LegFlight:
 
     def _on_planning_failure(self, failed: PlanFailed, leg: _Leg, here: NED,
                              now: float) -> None:
-        """Every planner failure means the same: brake and hold, tell the pilot, retry."""
+        """Planning failures become vehicle behaviour here, and every kind means the same:
+        brake and hold, tell the pilot (the kind's name and the detail), retry."""
         if self.observer is not None:
             self.observer.on_failure(now, failed)
         leg.follower = None
@@ -221,7 +223,7 @@ class LegFlight:
         self._hold(here, now, face=leg.goal)
         self._retry_plan_s = now + self.settings.retry_s
         detail = f": {failed.failure.detail}" if failed.failure.detail else ""
-        text = f"no path ({failed.failure.kind}){detail}: holding"
+        text = f"no path ({failed.failure.kind.value}){detail}: holding"
         # Retries fail the same way once a second: the pilot hears it again only when it
         # changes or every _REPEAT_NOTICE_S, not in a flood that hides everything else.
         if text != self._last_failure_text or now - self._last_failure_told_s >= \

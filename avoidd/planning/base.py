@@ -1,7 +1,8 @@
 """The planner interface: start, goal, collision world, time budget -> a path or a named failure.
 
-Failures are types, so turning them into vehicle behaviour (hold, retry, tell the pilot)
-happens in exactly one place, the sequencer, whatever planner produced them. Planning is
+A failure's kind is a `FailureKind`, whatever planner produced it; what it does to the
+vehicle (hold, retry, tell the pilot) is decided by the leg's flight
+(avoidd.mission.leg_flight, `LegFlight._on_planning_failure`). Planning is
 anytime: `plan` returns the first safe path fast, `refine` may shorten it afterwards, so a
 replan never waits for an optimiser.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
 from typing import TYPE_CHECKING, Protocol
 
 from avoidd.geometry import NED
@@ -44,16 +46,19 @@ class Path:
         return self.points[-1]
 
 
+class FailureKind(Enum):
+    """Why a planner returned no path; the value is the name the pilot reads."""
+
+    START_OCCUPIED = "StartOccupied"
+    GOAL_OCCUPIED = "GoalOccupied"
+    NO_PATH_FOUND = "NoPathFound"
+    PLANNER_TIMED_OUT = "PlannerTimedOut"
+
+
 @dataclass(frozen=True)
 class PlanningFailure:
-    kind: str  # StartOccupied | GoalOccupied | NoPathFound | PlannerTimedOut
+    kind: FailureKind
     detail: str = ""
-
-
-START_OCCUPIED = "StartOccupied"
-GOAL_OCCUPIED = "GoalOccupied"
-NO_PATH_FOUND = "NoPathFound"
-PLANNER_TIMED_OUT = "PlannerTimedOut"
 
 
 class Planner(Protocol):

@@ -27,15 +27,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from avoidd.planning import ompl_log
-from avoidd.planning.base import (
-    GOAL_OCCUPIED,
-    NED,
-    NO_PATH_FOUND,
-    PLANNER_TIMED_OUT,
-    START_OCCUPIED,
-    Path,
-    PlanningFailure,
-)
+from avoidd.planning.base import NED, FailureKind, Path, PlanningFailure
 from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.compute import WallMeter
 from avoidd.planning.grid_search import UNSEEN_COST, grid_path
@@ -107,7 +99,7 @@ class OmplPlanner:
     def plan(self, start: NED, goal: NED, world: CollisionWorld | None,
              budget_s: float) -> Path | PlanningFailure:
         if world is None:  # nothing known is not the same as free: never fly blind
-            return PlanningFailure(NO_PATH_FOUND, "no map to plan in")
+            return PlanningFailure(FailureKind.NO_PATH_FOUND, "no map to plan in")
         t0 = world.meter.now()
         deadline = t0 + budget_s
         ends = self._ends(_ned(start), _ned(goal), world)
@@ -190,7 +182,7 @@ class OmplPlanner:
         if not world.valid_point(*start):
             fixed = world.repair(start, radius)
             if fixed is None:
-                return PlanningFailure(START_OCCUPIED,
+                return PlanningFailure(FailureKind.START_OCCUPIED,
                                        f"no valid state within {radius:.1f} m of the start")
             prefix.append(fixed)
             start = fixed
@@ -198,7 +190,7 @@ class OmplPlanner:
         if not world.valid_everywhere(goal):
             fixed = world.repair(goal, radius, every_heading=True)
             if fixed is None:
-                return PlanningFailure(GOAL_OCCUPIED,
+                return PlanningFailure(FailureKind.GOAL_OCCUPIED,
                                        f"no valid state within {radius:.1f} m of the goal")
             goal = fixed
         return prefix, start, goal
@@ -307,12 +299,12 @@ class OmplPlanner:
         """The configured planner on the true box with what is left, after a check that the
         goal can be reached at all (so a cut-off goal fails at once, not at the deadline)."""
         if not world.reachable(s, g):
-            return PlanningFailure(NO_PATH_FOUND, "the goal is cut off from the start")
+            return PlanningFailure(FailureKind.NO_PATH_FOUND, "the goal is cut off from the start")
         run = self._solve(self.name, world, s, g, deadline - world.meter.now(),
                           satisfice=True)
         if run.points is not None:
             return self._polish(run.points, world), self.name
-        return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
+        return PlanningFailure(FailureKind.PLANNER_TIMED_OUT, "no path within the budget")
 
     def _thesis(self, s: NED, g: NED, world: CollisionWorld,
                 budget_s: float) -> tuple[list[NED], str] | PlanningFailure:
@@ -320,8 +312,8 @@ class OmplPlanner:
         if run.points is not None:
             return run.points, self.name
         if run.timed_out and world.reachable(s, g):
-            return PlanningFailure(PLANNER_TIMED_OUT, "no path within the budget")
-        return PlanningFailure(NO_PATH_FOUND, f"{self.name} found no path")
+            return PlanningFailure(FailureKind.PLANNER_TIMED_OUT, "no path within the budget")
+        return PlanningFailure(FailureKind.NO_PATH_FOUND, f"{self.name} found no path")
 
     def _grid(self, s: NED, g: NED, world: CollisionWorld, cells: bool = True
               ) -> list[NED] | None:

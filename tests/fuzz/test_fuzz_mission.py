@@ -42,7 +42,7 @@ from avoidd.mission.steps import (
     to_steps,
 )
 from avoidd.mission.wpl import WplError, format_wpl, parse_wpl
-from avoidd.planning.base import Path, PlanningFailure
+from avoidd.planning.base import FailureKind, Path, PlanningFailure
 from avoidd.planning.replanner import PathUpdate, PlanFailed, Update
 
 FAST = settings(max_examples=150, deadline=None)
@@ -270,7 +270,7 @@ class Planning:
             self._due.append(PathUpdate(leg_id, len(self.requests), path, "new", math.inf,
                                         True, None, 0.0))
         elif self.behaviour == "fail":
-            self._due.append(PlanFailed(leg_id, PlanningFailure("NoPathFound"), None))
+            self._due.append(PlanFailed(leg_id, PlanningFailure(FailureKind.NO_PATH_FOUND), None))
 
     def cancel(self) -> None:
         self._due = []

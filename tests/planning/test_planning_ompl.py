@@ -22,14 +22,7 @@ from planning_scenes import (
     world_of,
 )
 
-from avoidd.planning.base import (
-    GOAL_OCCUPIED,
-    NO_PATH_FOUND,
-    PLANNER_TIMED_OUT,
-    START_OCCUPIED,
-    Path,
-    PlanningFailure,
-)
+from avoidd.planning.base import FailureKind, Path, PlanningFailure
 from avoidd.planning.collision import CollisionWorld
 from avoidd.planning.compute import ModelMeter
 from avoidd.planning.ompl_planner import OmplPlanner
@@ -40,7 +33,7 @@ from avoidd.planning.state_box import state_box
 START = (0.0, 0.0, -1.5)
 GOAL = (6.0, 0.0, -1.5)
 BUDGET_S = 0.5
-KINDS = {START_OCCUPIED, GOAL_OCCUPIED, NO_PATH_FOUND, PLANNER_TIMED_OUT}
+KINDS = set(FailureKind)
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +68,8 @@ def test_empty_space_gives_the_straight_line():
     path = OmplPlanner(SETTINGS).plan(START, (4.0, 1.0, -1.0), world, BUDGET_S)
     assert isinstance(path, Path)
     assert path.source == "straight" and path.points == (START, (4.0, 1.0, -1.0))
-    assert OmplPlanner(SETTINGS).plan(START, GOAL, None, BUDGET_S).kind == NO_PATH_FOUND  # no map
+    no_map = OmplPlanner(SETTINGS).plan(START, GOAL, None, BUDGET_S)
+    assert no_map.kind == FailureKind.NO_PATH_FOUND
 
 
 def test_a_wall_with_a_gap_is_passed_through_the_gap(wall):
@@ -152,7 +146,7 @@ def test_start_with_no_valid_state_nearby_fails_by_name():
     add_box(tree, (-1.2, -1.2, -4.0), (1.2, 1.2, 0.5))  # the vehicle is inside a solid
     world = world_of(tree, START, GOAL)
     result = OmplPlanner(SETTINGS).plan(START, GOAL, world, BUDGET_S)
-    assert result == PlanningFailure(START_OCCUPIED, result.detail)
+    assert result == PlanningFailure(FailureKind.START_OCCUPIED, result.detail)
 
 
 def test_an_enclosed_goal_fails_by_name_at_once():
@@ -166,11 +160,11 @@ def test_an_enclosed_goal_fails_by_name_at_once():
     for staged in (True, False):
         result = OmplPlanner(shipped_settings.planner(staged=staged)).plan(START, goal, world, 0.3)
         assert isinstance(result, PlanningFailure), result
-        assert result.kind in (NO_PATH_FOUND, GOAL_OCCUPIED), result
+        assert result.kind in (FailureKind.NO_PATH_FOUND, FailureKind.GOAL_OCCUPIED), result
     solid = free_tree(radius_m=5.5)
     add_box(solid, (3.0, -2.0, -4.0), (5.0, 2.0, 0.5))
     result = OmplPlanner(SETTINGS).plan(START, goal, world_of(solid, START, goal), 0.3)
-    assert result.kind == GOAL_OCCUPIED
+    assert result.kind == FailureKind.GOAL_OCCUPIED
 
 
 def test_unknown_just_ahead_blocks_unknown_far_away_does_not():
@@ -184,7 +178,7 @@ def test_unknown_just_ahead_blocks_unknown_far_away_does_not():
     world = world_of(blind, START, far_goal)
     result = OmplPlanner(SETTINGS).plan(START, far_goal, world, 0.3)
     assert isinstance(result, PlanningFailure) and result.kind in KINDS
-    assert result.kind != START_OCCUPIED
+    assert result.kind != FailureKind.START_OCCUPIED
 
 
 def test_goal_beyond_the_state_box_gives_an_intermediate_goal():

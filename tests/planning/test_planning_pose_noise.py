@@ -12,7 +12,7 @@ import shipped_settings
 from planning_scenes import RES, add_box, carve
 
 from avoidd.mapping.snapshot import MapExport
-from avoidd.planning.base import NO_PATH_FOUND, PlanningFailure
+from avoidd.planning.base import FailureKind, PlanningFailure
 from avoidd.planning.pose_noise import PoseNoise
 from avoidd.planning.replanner import Replanner, ReplanSettings
 
@@ -55,7 +55,7 @@ def test_a_gap_reanchors_instead_of_counting_the_distance_flown_as_noise():
 
 class _NoPlanner:
     def plan(self, start, goal, world, budget_s):
-        return PlanningFailure(NO_PATH_FOUND, "unused")
+        return PlanningFailure(FailureKind.NO_PATH_FOUND, "unused")
 
 
 def _window_export() -> MapExport:

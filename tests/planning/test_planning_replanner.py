@@ -9,7 +9,7 @@ import numpy as np
 import shipped_settings
 
 from avoidd.mapping.snapshot import MapExport
-from avoidd.planning.base import NO_PATH_FOUND, Path, PlanningFailure
+from avoidd.planning.base import FailureKind, Path, PlanningFailure
 from avoidd.planning.compute import CALL_S, ModelMeter
 from avoidd.planning.replanner import (
     FreeUpdate,
@@ -68,7 +68,7 @@ class FakePlanner:
     def plan(self, start, goal, world, budget_s):
         self.calls.append((start, goal))
         if self.fail:
-            return PlanningFailure(NO_PATH_FOUND, "walled in")
+            return PlanningFailure(FailureKind.NO_PATH_FOUND, "walled in")
         end = goal
         if self.reach is not None and math.dist(start, goal) > self.reach:
             d = np.subtract(goal, start) / math.dist(start, goal)
@@ -207,7 +207,7 @@ def test_a_failed_plan_is_reported_and_retried_on_the_next_map() -> None:
     r.request(1, START, GOAL)
     r.on_map(_export(0.1))
     (failed,) = r.step(0.1)
-    assert isinstance(failed, PlanFailed) and failed.failure.kind == NO_PATH_FOUND
+    assert isinstance(failed, PlanFailed) and failed.failure.kind == FailureKind.NO_PATH_FOUND
     assert r.step(0.15) == []  # no new map: nothing new to try
     planner.fail = False
     r.on_map(_export(0.2))

@@ -1,0 +1,104 @@
+"""Flying one leg: what planning's answers do to the vehicle, what the pilot reads, and what
+an observer hears (the simulator's report keeps it; without one nothing is kept)."""
+
+from __future__ import annotations
+
+import pytest
+
+from avoidd.mavlink.setpoints import Setpoint
+from avoidd.mavlink.vehicle_state import LocalPosition, Stamped, VehicleState
+from avoidd.mission.leg_flight import LegFlight
+from avoidd.mission.settings import SequencerSettings
+from avoidd.planning.base import FailureKind, Path, PlanningFailure
+from avoidd.planning.replanner import FreeUpdate, PathUpdate, PlanFailed, Update
+from avoidd.sim.flight_log import FlightLog
+
+HERE = (0.0, 0.0, -2.0)
+GOAL = (10.0, 0.0, -2.0)
+
+
+class Port:
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+        self.setpoints: list[Setpoint] = []
+
+    def set_mode(self, mode: int, now: float) -> None:
+        pass
+
+    def command(self, command: int, params: tuple[float, ...], now: float) -> None:
+        pass
+
+    def statustext(self, text: str, severity: int = 0) -> None:
+        self.texts.append(text)
+
+    def send_setpoint(self, sp: Setpoint, now: float) -> None:
+        self.setpoints.append(sp)
+
+
+class Planning:
+    """Answers each request with the updates queued in `answers`."""
+
+    def __init__(self, answers: list[list[Update]]) -> None:
+        self.answers = answers
+        self._due: list[Update] = []
+
+    def request(self, leg_id: int, start, goal, now: float) -> None:
+        self._due = self.answers.pop(0) if self.answers else []
+
+    def cancel(self) -> None:
+        self._due = []
+
+    def progress(self, *args: object) -> None:
+        pass
+
+    def poll(self, now: float) -> list[Update]:
+        out, self._due = self._due, []
+        return out
+
+
+def _state(now: float) -> VehicleState:
+    state = VehicleState()
+    state.position = Stamped(LocalPosition(int(now * 1000), *HERE, 0.0, 0.0, 0.0), now)
+    return state
+
+
+def _fly(flight: LegFlight, ticks: int) -> None:
+    for k in range(ticks):
+        now = k * 0.05
+        flight.fly_to(GOAL, _state(now), now, 0.05, 0.0, seq=2)
+
+
+@pytest.mark.parametrize("kind", list(FailureKind))
+def test_a_failure_of_any_kind_holds_and_names_the_kind(kind: FailureKind) -> None:
+    port, log = Port(), FlightLog()
+    planning = Planning([[PlanFailed(1, PlanningFailure(kind, "walled in"), None)]])
+    _fly(LegFlight(SequencerSettings(), planning, port, log), 3)
+    assert port.texts == [f"no path ({kind.value}): walled in: holding"]
+    assert port.setpoints and all(sp.position_ned == HERE for sp in port.setpoints)  # held
+    assert log.failures == 1
+
+
+def test_the_observer_hears_the_replan_its_latency_and_the_brake() -> None:
+    path = Path((HERE, GOAL), "straight")
+    answers: list[list[Update]] = [[
+        PathUpdate(1, 1, path, "blocked", 10.0, True, -0.1, 0.0),
+        FreeUpdate(1, 1, 2.0, -0.05, blocked=True)]]
+    log = FlightLog()
+    _fly(LegFlight(SequencerSettings(), Planning(answers), Port(), log), 3)
+    (t, points, reason), = log.paths
+    assert (points, reason, log.replans) == (path.points, "blocked", 1)
+    # Both came in the tick after the request (0.05 s): the latencies are from their maps.
+    assert log.latencies_s == pytest.approx([0.15])
+    assert log.brake_latencies_s == pytest.approx([0.10]) and log.brakes_s == [t]
+
+
+def test_without_an_observer_the_leg_flies_the_same() -> None:
+    path = Path((HERE, GOAL), "straight")
+    ports = []
+    for observer in (FlightLog(), None):
+        port = Port()
+        answers: list[list[Update]] = [[PathUpdate(1, 1, path, "blocked", 10.0, True, -0.1,
+                                                   0.0)]]
+        _fly(LegFlight(SequencerSettings(), Planning(answers), port, observer), 5)
+        ports.append(port)
+    assert ports[0].setpoints == ports[1].setpoints and len(ports[0].setpoints) == 5
