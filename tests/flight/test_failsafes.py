@@ -158,7 +158,7 @@ def test_a_dead_daemon_leaves_a_vehicle_that_stops_and_a_new_one_waits_for_guide
     from avoidd.companion import Companion
     from avoidd.sim.in_memory import blind_config
 
-    again = Companion(blind_config(scenario_config("smooth")), f.harness.now)
+    again = Companion(blind_config(scenario_config("smooth")), f.harness.now, observer=f.log)
     f.harness.attach(again)
     f.companion = again
     before = f.sim.autopilot.behaviour._last_setpoint_s
