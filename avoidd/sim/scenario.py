@@ -237,7 +237,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     except ValueError:
         optimum_m, optimum_points = math.nan, []
     flown_m, mission_s = flown(track, legs)
-    log = flight.companion.sequencer.log
+    log = flight.log
     replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed", "escape")]
     cam = config.camera
     fov = (math.atan2(cam.width / 2, cam.fx), math.atan2(cam.height / 2, cam.fy))

@@ -26,7 +26,8 @@ from avoidd.mavlink.vehicle_state import (
     Stamped,
     VehicleState,
 )
-from avoidd.mission.sequencer import MissionSequencer, Phase, SequencerSettings
+from avoidd.mission.sequencer import MissionSequencer, Phase
+from avoidd.mission.settings import SequencerSettings
 from avoidd.mission.steps import (
     MAX_ALTITUDE_M,
     ChangeSpeed,
@@ -41,7 +42,7 @@ from avoidd.mission.steps import (
     to_steps,
 )
 from avoidd.mission.wpl import WplError, format_wpl, parse_wpl
-from avoidd.planning.base import Path, PlanningFailure
+from avoidd.planning.base import FailureKind, Path, PlanningFailure
 from avoidd.planning.replanner import PathUpdate, PlanFailed, Update
 
 FAST = settings(max_examples=150, deadline=None)
@@ -269,7 +270,7 @@ class Planning:
             self._due.append(PathUpdate(leg_id, len(self.requests), path, "new", math.inf,
                                         True, None, 0.0))
         elif self.behaviour == "fail":
-            self._due.append(PlanFailed(leg_id, PlanningFailure("NoPathFound"), None))
+            self._due.append(PlanFailed(leg_id, PlanningFailure(FailureKind.NO_PATH_FOUND), None))
 
     def cancel(self) -> None:
         self._due = []
@@ -534,7 +535,7 @@ def test_speed_changes_between_skips_are_summed_up() -> None:
     speeds = [MissionItem(i, mavlink.MAV_FRAME_MISSION, SPEED, 1, float(i)) for i in range(1, 6)]
     seq, port = hold_through([MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP), *speeds], ticks=2)
     assert "2 more items up to item 5 done (0 skipped), speed 5.0 m/s" in port.texts
-    assert seq.speed_m_s == 5.0
+    assert seq.flight.speed_m_s == 5.0
 
 
 @pytest.mark.parametrize("seqs, problem", [
