@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass, field
 
 import pytest
+from flight_fakes import QueuedPlanning, RecordingPort
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mission_frame import FRAME, HOME, ORIGIN, REL, item_at
@@ -17,7 +17,6 @@ from mission_frame import FRAME, HOME, ORIGIN, REL, item_at
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
-from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import (
     Attitude,
     Heartbeat,
@@ -43,7 +42,7 @@ from avoidd.mission.steps import (
 )
 from avoidd.mission.wpl import WplError, format_wpl, parse_wpl
 from avoidd.planning.base import FailureKind, Path, PlanningFailure
-from avoidd.planning.replanner import PathUpdate, PlanFailed, Update
+from avoidd.planning.replanner import PathUpdate, PlanFailed
 
 FAST = settings(max_examples=150, deadline=None)
 SLOW = settings(max_examples=100, deadline=None)
@@ -230,37 +229,15 @@ def test_wpl_round_trips_or_refuses_what_it_could_not_read(mission: list[Mission
 
 # --- the sequencer ------------------------------------------------------------------------
 
-@dataclass
-class Port:
-    """Records what the sequencer sends; the autopilot side of the test."""
-
-    setpoints: list[Setpoint] = field(default_factory=list)
-    texts: list[str] = field(default_factory=list)
-    commands: list[tuple[int, tuple[float, ...]]] = field(default_factory=list)
-    modes: list[int] = field(default_factory=list)
-
-    def set_mode(self, mode: int, now: float) -> None:
-        self.modes.append(mode)
-
-    def command(self, command: int, params: tuple[float, ...], now: float) -> None:
-        self.commands.append((command, params))
-
-    def statustext(self, text: str, severity: int = 0) -> None:
-        self.texts.append(text)
-
-    def send_setpoint(self, sp: Setpoint, now: float) -> None:
-        self.setpoints.append(sp)
-
-
-@dataclass
-class Planning:
+class Planning(QueuedPlanning):
     """A planner that answers every request at once with a straight path ("path"), fails
     ("fail"), or never answers ("never")."""
 
-    behaviour: str
-    requests: list[tuple[int, tuple[float, float, float], tuple[float, float, float]]] = field(
-        default_factory=list)
-    _due: list[Update] = field(default_factory=list)
+    def __init__(self, behaviour: str) -> None:
+        super().__init__()
+        self.behaviour = behaviour
+        self.requests: list[tuple[int, tuple[float, float, float],
+                                  tuple[float, float, float]]] = []
 
     def request(self, leg_id: int, start: tuple[float, float, float],
                 goal: tuple[float, float, float], now: float) -> None:
@@ -271,16 +248,6 @@ class Planning:
                                         True, None, 0.0))
         elif self.behaviour == "fail":
             self._due.append(PlanFailed(leg_id, PlanningFailure(FailureKind.NO_PATH_FOUND), None))
-
-    def cancel(self) -> None:
-        self._due = []
-
-    def progress(self, *args: object) -> None:
-        pass
-
-    def poll(self, now: float) -> list[Update]:
-        out, self._due = self._due, []
-        return out
 
     def ready(self, now: float) -> bool:
         return bool(self._due)
@@ -322,11 +289,11 @@ def corrupted(state: VehicleState, field: int, value: float) -> None:
 
 
 def fly(mission: list[MissionItem], behaviour: str, ticks: int,
-        corrupt: dict[int, tuple[int, float]] | None = None) -> tuple[MissionSequencer, Port,
-                                                                      Planning]:
+        corrupt: dict[int, tuple[int, float]] | None = None
+        ) -> tuple[MissionSequencer, RecordingPort, Planning]:
     """Tick a sequencer through `mission` at 20 Hz, checking every output as it goes;
     `corrupt` maps a tick to the vehicle value that is non-finite in it."""
-    port, planning, vehicle = Port(), Planning(behaviour), Vehicle()
+    port, planning, vehicle = RecordingPort(), Planning(behaviour), Vehicle()
     seq = MissionSequencer(SequencerSettings(), planning, port)
     seq.on_mission(tuple(mission), True, 0.0)
     sent = commanded = requested = 0
@@ -420,9 +387,10 @@ def test_a_non_finite_vehicle_state_never_becomes_a_setpoint(
 MAX_TEXTS_PER_TICK = 16
 
 
-def hold_through(mission: list[MissionItem], ticks: int = 20) -> tuple[MissionSequencer, Port]:
+def hold_through(mission: list[MissionItem], ticks: int = 20
+                 ) -> tuple[MissionSequencer, RecordingPort]:
     """Tick with a planner that never answers, checking the notices of every tick."""
-    port, planning, vehicle = Port(), Planning("never"), Vehicle()
+    port, planning, vehicle = RecordingPort(), Planning("never"), Vehicle()
     seq = MissionSequencer(SequencerSettings(), planning, port)
     seq.on_mission(tuple(mission), True, 0.0)
     for tick in range(ticks):
@@ -561,7 +529,7 @@ def test_wpl_refuses_to_write_what_it_could_not_read() -> None:
 
 def test_nan_position_waits_and_tells_the_pilot_once() -> None:
     mission = [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, WP), item_at(5.0, 5.0, 5.0)]
-    port, planning, vehicle = Port(), Planning("never"), Vehicle()
+    port, planning, vehicle = RecordingPort(), Planning("never"), Vehicle()
     vehicle.ned, vehicle.in_air = (math.nan, 0.0, -3.0), True
     seq = MissionSequencer(SequencerSettings(), planning, port)
     seq.on_mission(tuple(mission), True, 0.0)

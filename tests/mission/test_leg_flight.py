@@ -4,8 +4,8 @@ an observer hears (the simulator's report keeps it; without one nothing is kept)
 from __future__ import annotations
 
 import pytest
+from flight_fakes import QueuedPlanning, RecordingPort
 
-from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import LocalPosition, Stamped, VehicleState
 from avoidd.mission.leg_flight import LegFlight
 from avoidd.mission.settings import SequencerSettings
@@ -17,43 +17,15 @@ HERE = (0.0, 0.0, -2.0)
 GOAL = (10.0, 0.0, -2.0)
 
 
-class Port:
-    def __init__(self) -> None:
-        self.texts: list[str] = []
-        self.setpoints: list[Setpoint] = []
-
-    def set_mode(self, mode: int, now: float) -> None:
-        pass
-
-    def command(self, command: int, params: tuple[float, ...], now: float) -> None:
-        pass
-
-    def statustext(self, text: str, severity: int = 0) -> None:
-        self.texts.append(text)
-
-    def send_setpoint(self, sp: Setpoint, now: float) -> None:
-        self.setpoints.append(sp)
-
-
-class Planning:
+class Planning(QueuedPlanning):
     """Answers each request with the updates queued in `answers`."""
 
     def __init__(self, answers: list[list[Update]]) -> None:
+        super().__init__()
         self.answers = answers
-        self._due: list[Update] = []
 
     def request(self, leg_id: int, start, goal, now: float) -> None:
         self._due = self.answers.pop(0) if self.answers else []
-
-    def cancel(self) -> None:
-        self._due = []
-
-    def progress(self, *args: object) -> None:
-        pass
-
-    def poll(self, now: float) -> list[Update]:
-        out, self._due = self._due, []
-        return out
 
 
 def _state(now: float) -> VehicleState:
@@ -70,7 +42,7 @@ def _fly(flight: LegFlight, ticks: int) -> None:
 
 @pytest.mark.parametrize("kind", list(FailureKind))
 def test_a_failure_of_any_kind_holds_and_names_the_kind(kind: FailureKind) -> None:
-    port, log = Port(), FlightLog()
+    port, log = RecordingPort(), FlightLog()
     planning = Planning([[PlanFailed(1, PlanningFailure(kind, "walled in"), None)]])
     _fly(LegFlight(SequencerSettings(), planning, port, log), 3)
     assert port.texts == [f"no path ({kind.value}): walled in: holding"]
@@ -84,7 +56,7 @@ def test_the_observer_hears_the_replan_its_latency_and_the_brake() -> None:
         PathUpdate(1, 1, path, "blocked", 10.0, True, -0.1, 0.0),
         FreeUpdate(1, 1, 2.0, -0.05, blocked=True)]]
     log = FlightLog()
-    _fly(LegFlight(SequencerSettings(), Planning(answers), Port(), log), 3)
+    _fly(LegFlight(SequencerSettings(), Planning(answers), RecordingPort(), log), 3)
     (t, points, reason), = log.paths
     assert (points, reason, log.replans) == (path.points, "blocked", 1)
     # Both came in the tick after the request (0.05 s): the latencies are from their maps.
@@ -96,7 +68,7 @@ def test_without_an_observer_the_leg_flies_the_same() -> None:
     path = Path((HERE, GOAL), "straight")
     ports = []
     for observer in (FlightLog(), None):
-        port = Port()
+        port = RecordingPort()
         answers: list[list[Update]] = [[PathUpdate(1, 1, path, "blocked", 10.0, True, -0.1,
                                                    0.0)]]
         _fly(LegFlight(SequencerSettings(), Planning(answers), port, observer), 5)
