@@ -123,7 +123,7 @@ class MoverTracker:
         """Track the occupied leaves of one map update (first voxel index (M, 3) and edge in
         voxels (M,), octomap's keys less its origin) at map time `t_s`; the movers now.
         With the free leaves too, a box grows only where the last update had seen free
-        space (see _moved_into_free); without them every outward growth counts."""
+        space (see _FreeCells); without them every outward growth counts."""
         blobs = self._blobs(np.asarray(first, np.int64).reshape(-1, 3),
                             np.asarray(size, np.int64).reshape(-1))
         self._match(blobs, t_s)
@@ -339,11 +339,15 @@ class _FreeCells:
         lo = first[:, :2] // _CELL_VOXELS
         hi = (first[:, :2] + size[:, None] - 1) // _CELL_VOXELS
         origin = lo.min(axis=0)
-        mask = np.zeros(tuple(hi.max(axis=0) - origin + 1), bool)
-        small = np.all(hi == lo, axis=1)
-        mask[lo[small, 0] - origin[0], lo[small, 1] - origin[1]] = True
-        for (a0, b0), (a1, b1) in zip(lo[~small] - origin, hi[~small] - origin):
-            mask[a0:a1 + 1, b0:b1 + 1] = True
+        lo, hi = lo - origin, hi - origin + 1
+        # Every leaf's rectangle at once: +1 at its low corner, -1 past its edges, +1 past
+        # both (a 2-D difference array); the prefix sums count the leaves over each cell.
+        count = np.zeros(tuple(hi.max(axis=0) + 1), np.int64)
+        np.add.at(count, (lo[:, 0], lo[:, 1]), 1)
+        np.add.at(count, (lo[:, 0], hi[:, 1]), -1)
+        np.add.at(count, (hi[:, 0], lo[:, 1]), -1)
+        np.add.at(count, (hi[:, 0], hi[:, 1]), 1)
+        mask = count.cumsum(axis=0).cumsum(axis=1)[:-1, :-1] > 0
         return cls(origin, mask)
 
     def holds_most(self, cells: np.ndarray) -> bool:
