@@ -258,21 +258,21 @@ class Replanner:
         half = (np.asarray(s.planner.box_size_m) / 2 if oriented
                 else np.asarray(s.planner.half_extents_yawfree))
         leaves = parse_leaves(export)
+        airframe = _yawfree(s.airframe_half_m)
         if s.predict_movers:
             if self.movers is None or self.movers.resolution_m != export.resolution_m:
                 self.movers = MoverTracker(export.resolution_m)
             self.movers.update(leaves.first[leaves.occupied], leaves.size[leaves.occupied],
                                export.t_s, leaves.first[~leaves.occupied],
                                leaves.size[~leaves.occupied])
-            yawfree = _yawfree(s.airframe_half_m)
-            self.sweeps = Sweeps(self.movers.swept_boxes(export.t_s), float(yawfree[0]),
-                                 float(yawfree[2]))
+            self.sweeps = Sweeps(self.movers.swept_boxes(export.t_s), float(airframe[0]),
+                                 float(airframe[2]))
             if self.movers.movers:
                 self._mover_seen_s = export.t_s
         return CollisionWorld.from_export(
             export, leaves=leaves,
             bounds=bounds, half_extents=half,
-            near_half_extents=_yawfree(s.airframe_half_m), near_center=near_center,
+            near_half_extents=airframe, near_center=near_center,
             near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter,
             round_xy=True, oriented=oriented, band_down_m=self._band,
             rounding_m=min(ROUNDING_M, s.planner.margin_m))
@@ -318,8 +318,8 @@ class Replanner:
             return [brake]
         # A step out of a mover's way may go where the camera never looked (see
         # mover_sweeps.Sweeps.escape): only what is occupied stops it.
-        free = s_ref + (length(remaining) if leg.path.source == "escape"
-                        else world.seen_free_m(remaining))
+        free = (length(remaining) if leg.path.source == "escape"
+                else world.seen_free_m(remaining))
         yielding = False
         if self.sweeps:
             here = self._vehicle or leg.start
@@ -328,13 +328,21 @@ class Replanner:
                 update = self._escape(leg, here, now)
                 if update:
                     return update
-            entry = self.sweeps.first_entry_m(remaining, s.lookahead_m)
-            if mover_block is not None:
-                entry = mover_block if entry is None else min(entry, mover_block)
-            if entry is not None and s_ref + entry - _YIELD_SHORT_M < free:
-                free, yielding = s_ref + max(0.0, entry - _YIELD_SHORT_M), True
-        return [FreeUpdate(leg.leg_id, leg.path_id, free, self._map_t(), yielding=yielding,
-                           speed_cap_m_s=self._speed_cap())]
+            free, yielding = self._short_of_movers(remaining, free, mover_block)
+        return [FreeUpdate(leg.leg_id, leg.path_id, s_ref + free, self._map_t(),
+                           yielding=yielding, speed_cap_m_s=self._speed_cap())]
+
+    def _short_of_movers(self, points: tuple[NED, ...] | list[NED], free_m: float,
+                         mover_at_m: float | None = None) -> tuple[float, bool]:
+        """`free_m` (arc length along `points`) cut to stop _YIELD_SHORT_M short of where
+        they enter a mover's sweep, or of `mover_at_m` (a mover's own voxels on them); and
+        whether that cut it."""
+        entry = self.sweeps.first_entry_m(points, self.settings.lookahead_m)
+        if mover_at_m is not None:
+            entry = mover_at_m if entry is None else min(entry, mover_at_m)
+        if entry is None or entry - _YIELD_SHORT_M >= free_m:
+            return free_m, False
+        return max(0.0, entry - _YIELD_SHORT_M), True
 
     def _speed_cap(self) -> float:
         """The cruise cap while movers are about (see _MOVER_MEMORY_S)."""
@@ -432,9 +440,7 @@ class Replanner:
         else:
             free = self.world.for_path(path).seen_free_m(path.points)
         if self.sweeps and path.source != "escape":
-            entry = self.sweeps.first_entry_m(path.points, self.settings.lookahead_m)
-            if entry is not None:
-                free = min(free, max(0.0, entry - _YIELD_SHORT_M))
+            free, _ = self._short_of_movers(path.points, free)
         return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
                           self._map_t(), compute_ms, self._speed_cap())
 
