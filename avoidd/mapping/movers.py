@@ -55,6 +55,7 @@ _LOST_S = 1.0  # a track neither seen nor coasting is dropped after this
 _GROW_M = 0.2  # uncertainty: the swept box grows by this ...
 _GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
 _GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
+_LEAVES_AT_ONCE = 4096  # free leaves tested against a blob's new cells in one array
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class _Track:
     samples: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
     velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
     hits: int = 0  # consistent fits, less one per inconsistent one
-    cells: np.ndarray = field(default_factory=lambda: np.empty((0, 2), np.int64))
+    cells: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
 
     def predicted_box_m(self, t_s: float, res: float) -> tuple[np.ndarray, np.ndarray]:
         shift = self.velocity_m_s * (t_s - self.t_changed_s)
@@ -115,7 +116,7 @@ class MoverTracker:
         self._tracks: list[_Track] = []
         self._next_id = 1
         self.movers: list[Mover] = []
-        self._free: _FreeCells | None = None  # the last update's seen-free ground cells
+        self._free: _FreeCells | None = None  # the last update's seen-free cells
 
     def update(self, first: np.ndarray, size: np.ndarray, t_s: float,
                free_first: np.ndarray | None = None,
@@ -163,8 +164,9 @@ class MoverTracker:
         return out
 
     def _blobs(self, first: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """(centre m (2,), voxel lo (3,), voxel hi (3,), ground cells (C, 2)) of each small
-        blob of occupied voxels between _MIN_ALT_M and _MAX_ALT_M, on the ground grid."""
+        """(centre m (2,), voxel lo (3,), voxel hi (3,), cells (C, 3)) of each small blob
+        of occupied voxels between _MIN_ALT_M and _MAX_ALT_M, found on the ground grid; its
+        cells are the 3-D ones (of _CELL_VOXELS) its voxels are in."""
         res = self.resolution_m
         # NED down: altitude is -(index + 0.5) * res.
         top_alt = -(first[:, 2] * res)
@@ -195,7 +197,7 @@ class MoverTracker:
             mine = voxels[label_of == k]
             lo, hi = mine.min(axis=0), mine.max(axis=0)
             centre = (mine[:, :2].mean(axis=0) + 0.5) * res
-            blobs.append((centre, lo, hi, np.unique(cells[label_of == k], axis=0)))
+            blobs.append((centre, lo, hi, np.unique(mine // _CELL_VOXELS, axis=0)))
         return blobs
 
     def _match(self, blobs: list[tuple[np.ndarray, ...]], t_s: float) -> None:
@@ -310,23 +312,27 @@ def _expand(first: np.ndarray, size: np.ndarray) -> np.ndarray:
 
 
 def _new_cells(cells: np.ndarray, before: np.ndarray) -> np.ndarray:
-    """The ground cells of `cells` (C, 2) not in `before`."""
+    """The rows of `cells` (C, 3) not in `before`."""
     if not len(before):
         return cells
-    old = {(int(a), int(b)) for a, b in before}
-    keep = np.array([(int(a), int(b)) not in old for a, b in cells], bool)
+    old = {tuple(c) for c in before.tolist()}
+    keep = np.array([tuple(c) not in old for c in cells.tolist()], bool)
     return cells[keep]
 
 
 @dataclass(frozen=True)
 class _FreeCells:
-    """Ground cells (of `_CELL_VOXELS`) where some voxel between _MIN_ALT_M and _MAX_ALT_M
+    """Cells (of `_CELL_VOXELS` a side, between _MIN_ALT_M and _MAX_ALT_M) where some voxel
     was seen free. A real mover's leading edge moves into space the camera saw free, for it
     saw through it before the mover got there; a static object's blob grows into space
-    nobody had seen, as more of it comes into view or range."""
+    nobody had seen, as more of it comes into view or range. In 3-D, not on the ground:
+    rays that passed over a car's roof saw the columns behind its near side free, but not
+    at the car's height, where the rest of it is being discovered. Kept as the free leaves'
+    boxes in cells and asked only about the few cells a blob grew into: a dense grid of
+    the whole window would cost more per map than the rest of the tracker."""
 
-    origin: np.ndarray
-    mask: np.ndarray
+    lo: np.ndarray  # (L, 3) first cell of each free leaf
+    hi: np.ndarray  # (L, 3) one past its last
 
     @classmethod
     def of(cls, first: np.ndarray, size: np.ndarray, res: float) -> _FreeCells:
@@ -334,28 +340,17 @@ class _FreeCells:
         bottom_alt = -((first[:, 2] + size) * res)
         keep = (top_alt > _MIN_ALT_M) & (bottom_alt < _MAX_ALT_M)
         first, size = first[keep], size[keep]
-        if not len(first):
-            return cls(np.zeros(2, np.int64), np.zeros((0, 0), bool))
-        lo = first[:, :2] // _CELL_VOXELS
-        hi = (first[:, :2] + size[:, None] - 1) // _CELL_VOXELS
-        origin = lo.min(axis=0)
-        lo, hi = lo - origin, hi - origin + 1
-        # Every leaf's rectangle at once: +1 at its low corner, -1 past its edges, +1 past
-        # both (a 2-D difference array); the prefix sums count the leaves over each cell.
-        count = np.zeros(tuple(hi.max(axis=0) + 1), np.int64)
-        np.add.at(count, (lo[:, 0], lo[:, 1]), 1)
-        np.add.at(count, (lo[:, 0], hi[:, 1]), -1)
-        np.add.at(count, (hi[:, 0], lo[:, 1]), -1)
-        np.add.at(count, (hi[:, 0], hi[:, 1]), 1)
-        mask = count.cumsum(axis=0).cumsum(axis=1)[:-1, :-1] > 0
-        return cls(origin, mask)
+        return cls(first // _CELL_VOXELS, (first + size[:, None] - 1) // _CELL_VOXELS + 1)
 
     def holds_most(self, cells: np.ndarray) -> bool:
-        """At least half of `cells` (C, 2) were seen free (none: no growth to judge)."""
+        """At least half of `cells` (C, 3) were seen free (none: no growth to judge)."""
         if not len(cells):
             return False
-        k = cells - self.origin
-        inside = np.all((k >= 0) & (k < self.mask.shape), axis=1)
+        near = np.all((self.lo <= cells.max(axis=0)) & (self.hi > cells.min(axis=0)), axis=1)
+        lo, hi = self.lo[near], self.hi[near]
         free = np.zeros(len(cells), bool)
-        free[inside] = self.mask[k[inside, 0], k[inside, 1]]
+        for k in range(0, len(lo), _LEAVES_AT_ONCE):
+            a, b = lo[None, k:k + _LEAVES_AT_ONCE], hi[None, k:k + _LEAVES_AT_ONCE]
+            c = cells[:, None, :]
+            free |= np.all((c >= a) & (c < b), axis=2).any(axis=1)
         return bool(free.sum() * 2 >= len(cells))

@@ -119,9 +119,12 @@ def test_a_track_lost_and_a_reset_forget():
     assert not tracker.movers and not tracker.swept_boxes(1.0)
 
 
-def _free_around(lo_ne, hi_ne) -> np.ndarray:
-    """Seen-free voxels at 1 m altitude over the ground box lo..hi (metres, NED)."""
-    return _box((lo_ne[0], lo_ne[1], -1.1), (hi_ne[0], hi_ne[1], -1.0))
+def _free_around(lo_ne, hi_ne, edge: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Seen-free leaves (first voxel, edge) from 0.4 to 2.6 m altitude over the ground box
+    lo..hi (metres, NED): every height a person or the test's wall has."""
+    first = _box((lo_ne[0], lo_ne[1], -2.6), (hi_ne[0], hi_ne[1], -0.4))
+    first = first[np.all(first % edge == 0, axis=1)]
+    return first, np.full(len(first), edge)
 
 
 @pytest.mark.parametrize("seen_ahead", [False, True])
@@ -136,15 +139,29 @@ def test_a_wall_growing_into_unseen_space_is_discovered_not_moving(seen_ahead):
         hi = 12.0 if seen_ahead else end
         free = _free_around((0.0, -1.0), (hi, 0.9))
         if seen_ahead:
-            free = np.concatenate([free, _free_around((end, 1.0), (hi, 1.3))])
-        tracker.update(wall, np.ones(len(wall), int), t, free, np.ones(len(free), int))
+            free = tuple(np.concatenate(pair) for pair in
+                         zip(free, _free_around((end, 1.0), (hi, 1.3))))
+        tracker.update(wall, np.ones(len(wall), int), t, *free)
     assert bool(tracker.movers) == seen_ahead
 
 
 def test_a_walker_through_seen_free_space_is_a_mover_when_free_space_is_given():
     tracker = MoverTracker(RES)
-    free = _free_around((0.0, -8.0), (12.0, 8.0))
+    free = _free_around((0.0, -8.0), (12.0, 8.0), edge=2)
     for t in np.arange(0.0, 1.2, DT):
         v = np.concatenate([_person(t, (0.0, 1.5)), _static()])
-        tracker.update(v, np.ones(len(v), int), t, free, np.ones(len(free), int))
+        tracker.update(v, np.ones(len(v), int), t, *free)
     assert len(tracker.movers) == 1
+
+
+def test_a_car_discovered_under_rays_that_passed_over_its_roof_is_not_moving():
+    """The camera at 1 m sees a parked car's flank, then more of its front as it nears: the
+    blob grows across, into columns whose space above the roof rays had seen free, but
+    not at the car's own height. That is discovery, not motion."""
+    tracker = MoverTracker(RES)
+    over_roof = _box((6.0, -1.0, -3.0), (10.0, 3.0, -1.7))
+    for k, t in enumerate(np.arange(0.0, 1.5, DT)):
+        far = min(7.4 + 0.4 * k, 9.1)
+        car = _box((7.0, 0.0, -1.5), (far, 2.5, 0.0))
+        tracker.update(car, np.ones(len(car), int), t, over_roof, np.ones(len(over_roof), int))
+        assert not tracker.movers, t
