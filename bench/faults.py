@@ -83,7 +83,8 @@ GLITCH_NED = (0.0, 2.0, 0.0)  # the GPS jump: 2 m east, across the track
 @dataclass(frozen=True)
 class Fault:
     """One named case. `link`: Pipe settings on both directions of the daemon's link, for
-    the whole flight; `inject`: what starts at cruise and, `duration_s` later, ends."""
+    the whole flight; `cpu`: how starved perception and planning are, for the whole flight
+    (`_starve`); `inject`: what starts at cruise and, `duration_s` later, ends."""
 
     name: str
     what: str
@@ -91,6 +92,7 @@ class Fault:
     hold: bool = False  # the daemon must answer it with a hold
     options: dict[str, float] = field(default_factory=dict)
     link: dict[str, float] = field(default_factory=dict)
+    cpu: dict[str, float] = field(default_factory=dict)  # `_starve`'s, the whole flight
     inject: str | None = None
     duration_s: float = 0.0
 
@@ -117,6 +119,8 @@ FAULTS = (
           inject="planner_kill"),
     Fault("daemon_killed", "kill -9 of the daemon; restarted 5 s later", hold=True,
           inject="daemon_kill", duration_s=5.0),
+    Fault("cpu_starved", "a fifth of the frames, mapped 0.2 s late; planning 3x slower",
+          cpu={"every": 5, "late_s": 0.2, "planner": 3.0}),
 )
 BY_NAME = {f.name: f for f in FAULTS}
 
@@ -249,6 +253,17 @@ def _report_perception(onboard: OnboardPerception, companion: Companion) -> None
         companion.on_obstacle_sectors(sectors)
 
 
+def _starve(flight: Flight, every: float = 1, late_s: float = 0.0,
+            planner: float = 1.0) -> None:
+    """A CPU shared with busy processes: perception reads only every `every`-th frame and
+    maps each `late_s` after it came, and each planning step takes `planner` times its
+    compute time (avoidd.sim.onboard, avoidd.planning.service)."""
+    assert flight.onboard is not None and isinstance(flight.companion.planning, InlinePlanning)
+    flight.onboard.starve_every = int(every)
+    flight.onboard.starve_late_s = late_s
+    flight.companion.planning.slowdown = planner
+
+
 def _nothing(ctx: Context) -> None:
     """The daemon undoes this fault itself (it restarts the planner)."""
 
@@ -294,6 +309,8 @@ def fly(fault: Fault, seed: int = 0, base: Config | None = None) -> Run:
     pipes = _pipes(fault, seed)
     flight = make_flight(config=config, options=sim_options(fault, world.spec.home, seed),
                          world=world, camera_fps=CAMERA_FPS, **pipes)
+    if fault.cpu:
+        _starve(flight, **fault.cpu)
     monitor = Monitor(flight)
     flight.harness.add_ticker(monitor.tick)
     ctx = Context(flight, monitor, config, seed, [flight.companion])

@@ -42,6 +42,9 @@ class InlinePlanning:
         self._next_map_s = math.inf
         self.compute_s_total = 0.0
         self.down = False  # a fault: the planner is gone, and says nothing until restarted
+        # A fault: the planner gets a share of a starved CPU, so each step takes this many
+        # times its compute time (with `simulate_compute`).
+        self.slowdown = 1.0
         self.restart_s = restart_s
         self.restarts = 0
         self._heard_s: float | None = now
@@ -143,7 +146,8 @@ class InlinePlanning:
         started = meter.now()
         if self.simulate_compute:
             due = self._next_map_s
-            self.replanner.interrupt = lambda: now + meter.now() - started >= due
+            slow = self.slowdown
+            self.replanner.interrupt = lambda: now + (meter.now() - started) * slow >= due
         at = now
         for _ in range(_MAX_CHAINED_STEPS):
             began = meter.now()
@@ -151,7 +155,7 @@ class InlinePlanning:
             spent = meter.now() - began
             self.compute_s_total += spent
             if self.simulate_compute:
-                at += spent
+                at += spent * self.slowdown
             self._pending.extend((at, u) for u in updates)
             if not (self.simulate_compute and updates and self.replanner.has_work
                     and at < self._next_map_s):

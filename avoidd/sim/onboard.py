@@ -8,6 +8,7 @@ daemon does, only faster than real time.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 from avoidd.config import Config
@@ -90,13 +91,31 @@ class OnboardPerception:
         self.frame_t_s: float | None = None  # the newest frame's arrival
         self.map_t_s: float | None = None  # the newest map handed to planning
         self._last_depth = None
+        # A CPU starved of time, for the fault suite: only every `starve_every`-th frame due
+        # is read (the worker is busy when the others come), each is mapped `starve_late_s`
+        # after it was read (its processing, stretched), and a map goes out only once a
+        # frame read since the last one is mapped, as a worker whose every loop takes that
+        # long reports.
+        self.starve_every = 1
+        self.starve_late_s = 0.0
+        self._due_frames = 0
+        self._late: deque[tuple[float, DepthFrame]] = deque()
+        self._mapped_since_report = False
 
     def tick(self, now: float) -> None:
+        while self._late and self._late[0][0] <= now + 1e-9:
+            self.pending.offer(self._late.popleft()[1], now)
+            self._mapped_since_report = True
         self.pending.offer(None, now)
         if now + 1e-9 >= self._next_frame_s:
             self._next_frame_s = now + self.frame_period_s
-            self._frame(now)
-        if now + 1e-9 >= self._next_report_s and self.pipeline.stats.inserted:
+            self._due_frames += 1
+            if self._due_frames % self.starve_every == 0:
+                self._frame(now)
+        starved = self.starve_every > 1 or self.starve_late_s > 0.0
+        if now + 1e-9 >= self._next_report_s and self.pipeline.stats.inserted and \
+                (self._mapped_since_report or not starved):
+            self._mapped_since_report = False
             self._next_report_s = now + self.report_period_s
             started = time.perf_counter()
             export = self.pipeline.map.export(now)
@@ -132,7 +151,11 @@ class OnboardPerception:
         self.freeze.update(frame, now)
         if self.backstop is not None:
             self.sectors = self.backstop.offer(frame, self.pipeline.poses) or self.sectors
-        self.pending.offer(frame, now)
+        if self.starve_late_s > 0.0:
+            self._late.append((now + self.starve_late_s, frame))
+        else:
+            self.pending.offer(frame, now)
+            self._mapped_since_report = True
         self.stats.frames += 1
         self.stats.render_s += rendered - started
         self.stats.perception_s += time.perf_counter() - rendered
