@@ -144,6 +144,11 @@ class MissionSequencer:
             return
         self._drop_leg()
         self.flight.release_hold()
+        if not state.landed:
+            # The hold replaces the autopilot's own take-off climb, if one was on: the rest
+            # of the climb is flown as a leg afterwards (ArduPilot takes off only once), or
+            # the take-off step would wait for that climb for ever.
+            self._takeoff_sent = False
         if kind == "brake":
             self.port.set_mode(CopterMode.BRAKE, now)
             return

@@ -197,3 +197,20 @@ def test_a_guid_timeout_longer_than_the_readme_asks_is_warned_about(guid_timeout
     assert f.companion.session.params == {"GUID_TIMEOUT": guid_timeout_s}
     texts = [t for t in f.texts() if "GUID_TIMEOUT" in t]
     assert texts == (["avoidd: GUID_TIMEOUT 3.0 s: set 0.5"] if warned else []), texts
+
+
+def test_a_hold_during_the_take_off_climb_climbs_on_after_it(tmp_path):
+    """The hold replaces the autopilot's own take-off; the rest of the climb is a leg, or
+    the mission would wait for that climb for ever (as it did, hovering, on a busy CPU)."""
+    f = make_flight(config=scenario_config("smooth"),
+                    world=_world(OBSTACLES, tmp_path))
+    f.upload(_items(LEG, ALT_M))
+    f.start()
+    assert f.harness.run_until(lambda: -f.sim.truth.down_m > 0.5, 30), f.texts()
+    f.onboard.fault = "drop"
+    assert f.harness.run_until(lambda: f.companion.health.action is Action.HOLD, 2.0)
+    f.harness.run_for(1.5)
+    assert -f.sim.truth.down_m < ALT_M - 0.3, "the hold came too late to test the climb"
+    f.onboard.fault = None
+    f.fly_to_end(60)
+    assert f.misses()[-1] < 0.5
