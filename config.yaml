@@ -86,6 +86,13 @@ guidance:
   # setpoint takes effect late; the speed is capped so the vehicle flies at most this far in
   # one round trip (measured by TIMESYNC): 0.4 s of round trip caps it at 0.75 m/s. 0 = no cap.
   latency_budget_m: 0.3
+  # Metres, 0..10: on a CPU short of time perception falls behind, and what the vehicle
+  # knows of the space ahead is the newest map as its last frame showed it. From that frame
+  # until the next map is acted on (the map's age when it reaches guidance plus the time
+  # between maps) the vehicle flies blind; the speed is capped so that stretch is at most
+  # this long, and so the vehicle could still stop inside the space that map saw free:
+  # maps 0.5 s old and 0.5 s apart cap it at 1.5 m/s. 0 = no cap.
+  map_budget_m: 1.5
   # Metres: in thesis mode the next path waypoint is sent within this distance, 0.05..2.
   thesis_accept_m: 0.15
   # What the path is sent as: position_velocity (position targets with the path's velocity

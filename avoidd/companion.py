@@ -10,6 +10,7 @@ import logging
 import math
 from typing import Protocol
 
+from avoidd.cadence import Cadence
 from avoidd.config import Config
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
@@ -94,6 +95,8 @@ class Companion:
         self._frame_t_s: float | None = None
         self._frozen_since_s: float | None = None
         self._map_t_s: float | None = None
+        self._frame_cadence = Cadence()  # a slow but steady stream is not a lost one
+        self._map_cadence = Cadence()
         self._restart_after_s = -math.inf
         self._reselect: bool | None = None  # None until the first HEARTBEAT (see _first_look)
 
@@ -194,6 +197,8 @@ class Companion:
         self._frame_t_s = frame_t_s
         self._frozen_since_s = frozen_since_s
         self._map_t_s = map_t_s
+        self._frame_cadence.seen(frame_t_s)
+        self._map_cadence.seen(map_t_s)
 
     def on_obstacle_sectors(self, sectors: ObstacleSectors) -> None:
         """The backstop: OBSTACLE_DISTANCE for the autopilot's own proximity avoidance."""
@@ -214,11 +219,13 @@ class Companion:
             pose_age_s=None if math.isinf(pose) else pose,
             pose_jump_age_s=age(self._pose_jump_t_s),
             camera_age_s=age(self._frame_t_s),
+            camera_period_s=self._frame_cadence.period_s,
             camera_frozen_s=0.0 if self._frozen_since_s is None
             else max(0.0, now - self._frozen_since_s),
             # Before its first map the planner holds by itself ("waiting for the map"), and
             # a take-off needs none: only a map that stops coming is a failure here.
             map_age_s=0.0 if self._map_t_s is None else age(self._map_t_s),
+            map_period_s=self._map_cadence.period_s,
             planner_age_s=age(getattr(self.planning, "last_heard_s", now)),
             planner_alive=getattr(self.planning, "alive", True),
             camera_expected=self._camera_expected,

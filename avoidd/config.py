@@ -232,6 +232,10 @@ class GuidanceConfig(_Section):
     latency_budget_m: float = _setting(0.3, "on a slow link the speed is capped so the "
                                        "vehicle flies at most this far in one TIMESYNC round "
                                        "trip; 0 = no cap", min=0, max=5)
+    map_budget_m: float = _setting(1.5, "on late or slow maps (a CPU short of time) the speed "
+                                   "is capped so the vehicle flies at most this far blind, "
+                                   "from the newest map's frame until the next map is acted "
+                                   "on; 0 = no cap", min=0, max=10)
     thesis_accept_m: float = _setting(0.15, "thesis mode: the next path waypoint is sent "
                                       "within this distance", min=0.05, max=2)
     target: str = _setting("position_velocity", "position_velocity (the path as position "

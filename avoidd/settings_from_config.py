@@ -82,6 +82,7 @@ def sequencer_settings(config: Config) -> SequencerSettings:
         yaw_rate_deg_s=g.yaw_rate_deg_s,
         max_lead_m=g.max_lead_m,
         latency_budget_m=g.latency_budget_m,
+        map_budget_m=g.map_budget_m,
         thesis_accept_m=g.thesis_accept_m,
         retry_s=config.planning.retry_s,
         target=g.target,

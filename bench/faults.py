@@ -28,7 +28,8 @@ Per fault it prints:
   if it never took off; "hovering" if it stopped in the air on its own, without a failsafe
   verdict); if it did hold, the worst hold's time from the verdict.
 - done / mission: whether the vehicle reached the last waypoint (within 1 m) and ended
-  disarmed on the ground, and seconds from arming to disarming.
+  disarmed on the ground, and seconds from arming to disarming; top: its fastest
+  horizontal speed in the air (a starved CPU must slow it, not stop it).
 
 Figures are measured in one run, not asserted. The last line is one JSON object; its
 worst_time_to_safe_s is over the faults that reached a safe state, never_safe counts the
@@ -174,6 +175,7 @@ class Run:
     notes: str
     wall_s: float
     error: str = ""
+    top_speed_m_s: float = 0.0  # the fastest, in the air (a starved daemon flies slower)
 
     @property
     def flyaway(self) -> bool:
@@ -378,7 +380,8 @@ def judge(fault: Fault, ctx: Context, items: list[MissionItem], onset: float | N
                min_clearance_m=seen.min_m, max_deviation_m=deviation,
                corridor_m=stopping_m(top, config, options), onset_s=onset, travel_m=travel,
                stop_bound_m=bound, time_to_safe_s=safe, safe_by=safe_by,
-               mission_s=_mission_s(f), notes=_notes(ctx, pipes), wall_s=wall_s, error=error)
+               mission_s=_mission_s(f), notes=_notes(ctx, pipes), wall_s=wall_s, error=error,
+               top_speed_m_s=top)
 
 
 def _at(samples: list[Sample], t_s: float) -> Sample:
@@ -475,6 +478,8 @@ def _notes(ctx: Context, pipes: dict[str, Pipe]) -> str:
         notes.append(f"planner restarts {restarts}")
     if ctx.monitor.reasons:
         notes.append("verdicts: " + ", ".join(sorted(ctx.monitor.reasons)))
+    if any("maps slow" in t for t in ctx.flight.texts()):
+        notes.append("speed capped on slow maps")
     stats = ctx.flight.onboard.pipeline.stats if ctx.flight.onboard is not None else None
     if stats is not None and stats.dropped_no_pose > 0.25 * stats.frames:
         notes.append(f"{stats.dropped_no_pose}/{stats.frames} frames without a pose")
@@ -501,6 +506,7 @@ COLUMNS = [
     ("corridor", "corridor m", ".2f"), ("travel", "held m", ".2f"),
     ("bound", "stop m", ".2f"), ("flyaway", "fly-away", "s"), ("safe", "safe s", ".2f"),
     ("by", "by", "s"), ("done", "done", "s"), ("mission", "mission s", ".1f"),
+    ("top", "top m/s", ".2f"),
     ("wall", "wall s", ".0f"), ("notes", "notes", "s"),
 ]
 
@@ -512,7 +518,8 @@ def row(r: Run) -> dict:
         "dev": r.max_deviation_m, "corridor": r.corridor_m, "travel": r.travel_m,
         "bound": r.stop_bound_m, "flyaway": "FLY-AWAY" if r.flyaway else "-",
         "safe": r.time_to_safe_s, "by": r.safe_by, "done": "yes" if r.finished else "NO",
-        "mission": r.mission_s, "wall": r.wall_s, "notes": r.notes or "-",
+        "mission": r.mission_s, "top": r.top_speed_m_s, "wall": r.wall_s,
+        "notes": r.notes or "-",
     }
 
 
@@ -546,6 +553,7 @@ def _per_fault(r: Run) -> dict:
         "time_to_safe_s": rounded(r.time_to_safe_s), "min_clearance_m": rounded(r.min_clearance_m),
         "max_deviation_m": rounded(r.max_deviation_m), "held_travel_m": rounded(r.travel_m),
         "stopping_m": rounded(r.stop_bound_m), "mission_s": rounded(r.mission_s),
+        "top_speed_m_s": rounded(r.top_speed_m_s),
     }
 
 

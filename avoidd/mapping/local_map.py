@@ -220,7 +220,7 @@ class LocalMap:
     def export(self, now_s: float) -> MapExport:
         """The tree with its probabilities, cheap to take; see MapExport."""
         return MapExport(self._tree.write(), self.settings.resolution_m, now_s,
-                         self.num_leaves, self.bbox)
+                         self.num_leaves, self.bbox, seen_t_s=self._last_insert_s)
 
     def snapshot(self, now_s: float) -> MapSnapshot:
         """A `writeBinary()` image for the planner, written from a copy of the tree so the

@@ -29,13 +29,16 @@ class MapSnapshot:
 class MapExport:
     """The live tree with its probabilities (`OcTree.write()`), taken in a few ms: the
     perception process ships this, and whoever plans turns it into a MapSnapshot in its own
-    process, so the map's 15-35 ms `writeBinary` never stalls the camera loop."""
+    process, so the map's 15-35 ms `writeBinary` never stalls the camera loop. `t_s` is when
+    it was taken, `seen_t_s` the newest frame in it (None: none yet): how old what it shows
+    is, which a CPU short of time makes much older than the export."""
 
     data: bytes
     resolution_m: float
     t_s: float
     num_leaves: int
     bbox: tuple[tuple[float, float, float], tuple[float, float, float]]
+    seen_t_s: float | None = None
 
     def snapshot(self) -> MapSnapshot:
         """The `writeBinary()` image, written from a copy so no live state is touched."""

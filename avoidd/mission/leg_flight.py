@@ -1,7 +1,8 @@
 """Flying one leg of the mission toward its goal: asking for a path, applying what planning
-answers to a follower, the speed it flies at (the mission's, capped on a slow link and while
-movers are about), the setpoints streamed (inside the fence; as velocities for target
-"velocity"), the hold while there is no path, and the leash (avoidd.mission.leash).
+answers to a follower, the speed it flies at (the mission's, capped on a slow link, on maps
+that come late or slowly, and while movers are about), the setpoints streamed (inside the
+fence; as velocities for target "velocity"), the hold while there is no path, and the leash
+(avoidd.mission.leash).
 
 `LegFlight._apply` is where planning results become vehicle behaviour (failures, of every
 kind, in `_on_planning_failure`). Which leg to fly, and what the mission does once it is
@@ -20,6 +21,7 @@ from avoidd.guidance.velocity_targets import velocity_target
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import VehicleState
 from avoidd.mission.leash import Progress
+from avoidd.mission.map_cap import MapPace, map_speed_cap
 from avoidd.mission.ports import WARNING, AutopilotPort, FlightObserver, has_pose
 from avoidd.mission.settings import SequencerSettings
 from avoidd.mission.steps import Bounds
@@ -29,6 +31,7 @@ from avoidd.planning.service import PlanningPort
 _WAIT_NOTICE_S = 3.0
 _REPEAT_NOTICE_S = 10.0
 _FACE_MIN_M = 1.0  # nearer goals: no turn while holding (the heading would be noise)
+_ON_TIME_MARGIN = 1.2  # maps keep time again once the budget allows this much more speed
 # Paths that replace one that could not be flown on: their latency is measured.
 REPLAN_REASONS = ("blocked", "strayed", "escape")
 
@@ -78,6 +81,8 @@ class LegFlight:
         self._last_failure_text = ""
         self._last_failure_told_s = -math.inf
         self._slow_link_told = False
+        self._slow_map_told = False
+        self._map_pace: MapPace | None = None  # the newest map planning acted on
         self._mover_cap_m_s = math.inf  # from planning: slower while movers are about
         self._retry_plan_s = 0.0
         self._fenced_told = False
@@ -128,7 +133,8 @@ class LegFlight:
             self._wait_for_path(leg, here, now)
             return False
         self._tell_link_speed()
-        speed = self._flight_speed()
+        self._tell_map_speed(now)
+        speed = self._flight_speed(now)
         leg.follower.set_speed(speed)
         sp = leg.follower.step(here, dt)
         self.send(sp, now, from_path=True, here=here, speed_m_s=speed)
@@ -142,11 +148,39 @@ class LegFlight:
                 return False
         return now - leg.reached_s >= hold_s
 
-    def _flight_speed(self) -> float:
+    def _flight_speed(self, now: float) -> float:
         """The speed asked for, capped on a slow link: every pose arrives late and every
         setpoint acts late, so the vehicle is a round trip further on than anything the
-        daemon sees or sends assumes; `latency_budget_m` bounds that distance."""
-        return min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
+        daemon sees or sends assumes; `latency_budget_m` bounds that distance. Capped too
+        on maps that are old or far apart (`_map_cap_m_s`), and while movers are about."""
+        return min(self.speed_m_s, self._link_cap_m_s(), self._map_cap_m_s(now),
+                   self._mover_cap_m_s)
+
+    def _map_cap_m_s(self, now: float) -> float:
+        """avoidd.mission.map_cap: the vehicle flies blind from the newest map's frame until
+        the next map is acted on; a CPU short of time makes that long, and the speed falls
+        with it instead of the failsafe holding. Thesis mode's stepper flies no speed."""
+        pace = self._map_pace
+        if pace is None or self.settings.mode == "thesis":
+            return math.inf
+        return map_speed_cap(pace.blind_s(now), pace.free_ahead_m, self.settings.map_budget_m,
+                             self.settings.max_accel_m_s2)
+
+    def _note_map(self, update: PathUpdate | FreeUpdate, follower: Follower, now: float) -> None:
+        """The map `update` was made on: its age is taken when it is first acted on (a path
+        refined later from the same map is no older news), the space it saw free ahead
+        from where the reference is now."""
+        if update.seen_t_s is None:
+            return
+        s_now = follower.length_m - follower.remaining_m
+        free = update.seen_free_m - s_now
+        pace = self._map_pace
+        if pace is not None and pace.seen_t_s == update.seen_t_s:
+            self._map_pace = replace(pace, free_ahead_m=free)
+            return
+        self._map_pace = MapPace(seen_t_s=update.seen_t_s,
+                                 age_s=max(0.0, now - update.seen_t_s),
+                                 period_s=update.map_period_s or 0.0, free_ahead_m=free)
 
     def _link_cap_m_s(self) -> float:
         budget, rtt = self.settings.latency_budget_m, self.link_rtt_s
@@ -161,6 +195,26 @@ class LegFlight:
             self.port.statustext(f"slow link ({self.link_rtt_s:.2f} s round trip): speed "
                                  f"{cap:.1f} m/s" if slow else "link fast again: full speed",
                                  WARNING)
+
+    def _tell_map_speed(self, now: float) -> None:
+        """The GCS hears when maps come too late or slowly for the speed asked for, and when
+        they keep time again, once each: when the budget binds (`map_budget_m`), not when
+        only the space seen free ahead does (that is the follower's own braking short of
+        unseen space, which a healthy flight does too). It hears of time again only with
+        `_ON_TIME_MARGIN` to spare, so a pace near the limit is not a stream of notices."""
+        pace = self._map_pace
+        if pace is None or self.settings.mode == "thesis":
+            return
+        blind = pace.blind_s(now)
+        by_budget = map_speed_cap(blind, math.inf, self.settings.map_budget_m,
+                                  self.settings.max_accel_m_s2)
+        if not self._slow_map_told and by_budget < self.speed_m_s:
+            self._slow_map_told = True
+            self.port.statustext(f"maps slow ({blind:.2f} s blind): speed "
+                                 f"{self._map_cap_m_s(now):.1f} m/s", WARNING)
+        elif self._slow_map_told and by_budget >= _ON_TIME_MARGIN * self.speed_m_s:
+            self._slow_map_told = False
+            self.port.statustext("maps on time again: full speed", WARNING)
 
     def _wait_for_path(self, leg: _Leg, here: NED, now: float) -> None:
         self._hold(here, now, face=leg.goal)
@@ -190,12 +244,13 @@ class LegFlight:
             yaw = state.attitude.value.yaw_rad if state.attitude else None
             yaw = yaw if yaw is not None and math.isfinite(yaw) else None
             velocity = state.position.value.velocity  # type: ignore[union-attr]
-            limits = FollowerLimits(self._flight_speed(), self.settings.max_accel_m_s2,
+            limits = FollowerLimits(self._flight_speed(now), self.settings.max_accel_m_s2,
                                     self.settings.max_lead_m, self.settings.yaw_rate_deg_s)
             leg.follower = make_follower(update.path, self.settings.mode, limits, yaw, velocity,
                                          start_near=start_near,
                                          accept_m=self.settings.thesis_accept_m)
             leg.follower.set_free_limit(update.seen_free_m)
+            self._note_map(update, leg.follower, now)
             leg.path_id, leg.final, leg.reached_s = update.path_id, update.final, None
         elif isinstance(update, FreeUpdate):
             if update.path_id != leg.path_id or leg.follower is None:
@@ -208,6 +263,7 @@ class LegFlight:
                 leg.follower = None  # the thesis's method: hover while the planner works
                 return
             leg.follower.set_free_limit(update.seen_free_m)
+            self._note_map(update, leg.follower, now)
         elif isinstance(update, PlanFailed):
             here = state.position.value.ned  # type: ignore[union-attr]
             self._on_planning_failure(update, leg, here, now)

@@ -19,6 +19,7 @@ class SequencerSettings:
     yaw_rate_deg_s: float = 90.0
     max_lead_m: float = 2.0
     latency_budget_m: float = 0.3  # metres flown per link round trip at most; 0 = no cap
+    map_budget_m: float = 1.5  # metres flown blind between maps at most (map_cap); 0 = no cap
     thesis_accept_m: float = 0.15
     retry_s: float = 1.0
     target: str = "position_velocity"  # position_velocity | velocity

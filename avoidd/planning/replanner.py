@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avoidd.cadence import Cadence
 from avoidd.mapping.leaves_stream import parse_leaves
 from avoidd.mapping.movers import MoverTracker
 from avoidd.mapping.snapshot import MapExport
@@ -90,6 +91,8 @@ class PathUpdate:
     map_t_s: float | None
     compute_ms: float
     speed_cap_m_s: float = math.inf  # while movers are about (ReplanSettings.mover_speed_m_s)
+    seen_t_s: float | None = None  # the map's newest frame (MapExport.seen_t_s)
+    map_period_s: float | None = None  # between the maps planned on, lately (Cadence)
 
 
 @dataclass(frozen=True)
@@ -103,6 +106,8 @@ class FreeUpdate:
     blocked: bool = False  # an obstacle is on the path: a new one is being planned
     yielding: bool = False  # the limit stops short of a mover's sweep
     speed_cap_m_s: float = math.inf  # while movers are about (ReplanSettings.mover_speed_m_s)
+    seen_t_s: float | None = None  # the map's newest frame (MapExport.seen_t_s)
+    map_period_s: float | None = None  # between the maps planned on, lately (Cadence)
 
 
 @dataclass(frozen=True)
@@ -158,6 +163,11 @@ class Replanner:
         self.movers: MoverTracker | None = None  # made with the first map (its resolution)
         self.sweeps = Sweeps([], 0.0, 0.0)
         self._mover_seen_s = -math.inf
+        # What the world was built from shows the space as it was at its newest frame; how
+        # often such maps come is measured here, where they are acted on (a planner short of
+        # time skips maps, and the vehicle waits on the maps it plans on, not on those made).
+        self._seen_t_s: float | None = None
+        self.map_cadence = Cadence()
         self.world_ms: list[float] = []
         self.pose_noise = PoseNoise()
 
@@ -247,6 +257,8 @@ class Replanner:
         started = self.meter.now()
         self.world = self._build(export, bounds, np.asarray(here, float), near)
         self.world_ms.append((self.meter.now() - started) * 1000.0)
+        self._seen_t_s = export.t_s if export.seen_t_s is None else export.seen_t_s
+        self.map_cadence.seen(self._seen_t_s)
 
     def _collision_world(self, export: MapExport, bounds: Bounds, near_center: np.ndarray,
                          near_radius_m: float) -> CollisionWorld:
@@ -311,7 +323,7 @@ class Replanner:
             mover_block = None
         if blocked is not None:
             brake = FreeUpdate(leg.leg_id, leg.path_id, s_ref + max(0.0, blocked - 0.3),
-                               self._map_t(), blocked=True)
+                               self._map_t(), blocked=True, **self._pace())
             # The brake goes out now; the new path is planned on the next step, so the
             # vehicle slows while the planner works instead of after.
             leg.blocked_prefix = self._committed(points, s_ref, blocked)
@@ -330,7 +342,7 @@ class Replanner:
                     return update
             free, yielding = self._short_of_movers(remaining, free, mover_block)
         return [FreeUpdate(leg.leg_id, leg.path_id, s_ref + free, self._map_t(),
-                           yielding=yielding, speed_cap_m_s=self._speed_cap())]
+                           yielding=yielding, speed_cap_m_s=self._speed_cap(), **self._pace())]
 
     def _short_of_movers(self, points: tuple[NED, ...] | list[NED], free_m: float,
                          mover_at_m: float | None = None) -> tuple[float, bool]:
@@ -442,10 +454,17 @@ class Replanner:
         if self.sweeps and path.source != "escape":
             free, _ = self._short_of_movers(path.points, free)
         return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
-                          self._map_t(), compute_ms, self._speed_cap())
+                          self._map_t(), compute_ms, self._speed_cap(), **self._pace())
 
     def _map_t(self) -> float | None:
         return self.world.map_t_s if self.world is not None else None
+
+    def _pace(self) -> dict[str, float | None]:
+        """How old the world's map is and how often maps come, for the speed cap that
+        follows them (avoidd.mission.map_cap); none without a map."""
+        if self.world is None:
+            return {}
+        return {"seen_t_s": self._seen_t_s, "map_period_s": self.map_cadence.period_s}
 
 
 def _between(points: tuple[NED, ...], s0: float, s1: float) -> list[NED]:

@@ -16,6 +16,14 @@ The ladder, worst rung wins:
   from it: a zero-velocity target or BRAKE mode (`HealthLimits.hold_kind`).
 - OK: fly.
 
+Slow is not lost: a camera or map stream that keeps time, only slowly (a CPU short of
+time), is judged against its own rhythm. Its limit stretches to `STEADY_PERIODS` of its
+measured period (`HealthInputs.camera_period_s`, `map_period_s`), at most `STRETCH_MAX`
+times the configured one; the speed cap on old maps (avoidd.mission.map_cap) slows the
+vehicle meanwhile, so it flies slower instead of holding on every late frame. A stream that
+stops is still lost: its age passes any stretched limit within `STRETCH_MAX` times the
+configured one.
+
 Resuming after a link loss is the one thing that needs memory, and it is kept out of `assess`
 by passing it through: `Health.awaiting_guided` goes into the next tick's
 `HealthInputs.awaiting_guided`. It is set when the link is lost while the vehicle was last seen
@@ -43,9 +51,15 @@ __all__ = [
     "Problem",
     "Reason",
     "assess",
+    "steady_limit",
 ]
 
 LINE_LEN = 50 - len(STATUSTEXT_PREFIX)  # STATUSTEXT.text is char[50], prefix included
+# A stream three of its own periods late has missed two arrivals in a row: not slow, lost.
+STEADY_PERIODS = 3.0
+# However slow the stream was, it is lost once this many times its configured limit old
+# (the shipped limits: a camera silent 1.5 s, a map 5 s old).
+STRETCH_MAX = 5.0
 
 
 class Action(Enum):
@@ -136,6 +150,8 @@ class HealthInputs:
     camera_expected: bool  # False: no camera, or a planner that ignores the map
     planner_expected: bool  # False: no planner process (straight_line plans inline)
     pose_jump_age_s: float | None = None  # since the position estimate last jumped; None: never
+    camera_period_s: float | None = None  # between frames lately (Cadence); None: unknown
+    map_period_s: float | None = None  # between maps lately (Cadence); None: unknown
     flying_mission: bool = False  # the sequencer is streaming a mission (ACTIVE vs STANDBY)
     awaiting_guided: bool = False  # the previous Health.awaiting_guided
 
@@ -200,6 +216,14 @@ def _stale(age_s: float | None, limit_s: float) -> bool:
     return age_s is None or not age_s <= limit_s
 
 
+def steady_limit(limit_s: float, period_s: float | None) -> float:
+    """`limit_s` stretched for a stream that keeps time slowly (see the module docstring);
+    an unknown or NaN period stretches nothing."""
+    if period_s is None or not period_s > 0:
+        return limit_s
+    return min(max(limit_s, STEADY_PERIODS * period_s), STRETCH_MAX * limit_s)
+
+
 def assess(inputs: HealthInputs, limits: HealthLimits) -> Health:
     """The verdict for one tick. Pure: the same inputs always give the same Health.
 
@@ -224,12 +248,13 @@ def assess(inputs: HealthInputs, limits: HealthLimits) -> Health:
     if jump is not None and not jump >= limits.pose_settle_s:
         found.append(Problem(Reason.POSE_JUMPED, jump))
     if inputs.camera_expected:
-        if _stale(inputs.camera_age_s, limits.camera_timeout_s):
+        if _stale(inputs.camera_age_s,
+                  steady_limit(limits.camera_timeout_s, inputs.camera_period_s)):
             found.append(Problem(Reason.CAMERA_LOST, inputs.camera_age_s))
         if (inputs.camera_age_s is not None and limits.camera_frozen_s > 0
                 and not inputs.camera_frozen_s <= limits.camera_frozen_s):
             found.append(Problem(Reason.CAMERA_FROZEN, inputs.camera_frozen_s))
-        if _stale(inputs.map_age_s, limits.map_timeout_s):
+        if _stale(inputs.map_age_s, steady_limit(limits.map_timeout_s, inputs.map_period_s)):
             found.append(Problem(Reason.MAP, inputs.map_age_s))
     if inputs.planner_expected:
         if not inputs.planner_alive:

@@ -1,6 +1,7 @@
-"""The fault suite's own functions on two cheap faults (bench/faults.py runs them all): a
-frozen camera must end in a hold within the stopping distance, and a link losing 30 % of
-its messages must still be flown through, neither touching anything. Also the simulator's
+"""The fault suite's own functions on three cheap faults (bench/faults.py runs them all): a
+frozen camera must end in a hold within the stopping distance, a link losing 30 % of its
+messages must still be flown through, and so must a CPU starved of time, slower, none of
+them touching anything. Also the simulator's
 fault hooks the suite injects with: a faulty link, a dying planner, a GPS glitch."""
 
 from __future__ import annotations
@@ -57,6 +58,15 @@ def test_a_link_losing_30_percent_is_flown_through():
     _survived(run)
     assert run.safe_by == "flown"
     assert "dropped" in run.notes
+
+
+def test_a_starved_cpu_flies_the_mission_slower_instead_of_holding():
+    run = faults.fly(faults.BY_NAME["cpu_starved"])
+    _survived(run)
+    assert run.safe_by == "flown"  # never held in the air
+    assert "verdicts" not in run.notes and "speed capped on slow maps" in run.notes
+    cruise = faults.scenario_config("smooth").guidance.cruise_speed_m_s
+    assert 1.0 < run.top_speed_m_s < cruise
 
 
 def _heartbeats(n: int) -> list[bytes]:

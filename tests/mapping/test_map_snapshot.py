@@ -35,6 +35,17 @@ def test_snapshot_fields(mapped):
     assert s.bbox == mapped.bbox and s.num_leaves > 0
 
 
+def test_an_export_names_its_newest_frame():
+    """How old what the map shows is, however late it is exported (a busy CPU)."""
+    m = LocalMap(shipped_settings.local_map(), center_world=SENSOR)
+    assert m.export(1.0).seen_t_s is None
+    frames = list(crossing_frames(SENSOR))
+    for pts, pos, t in frames:
+        m.insert(pts, pos, t)
+    export = m.export(frames[-1][2] + 2.0)
+    assert export.seen_t_s == frames[-1][2] and export.t_s == frames[-1][2] + 2.0
+
+
 def test_readbinary_gives_the_same_leaves_and_states(mapped):
     s = mapped.snapshot(0.0)
     tree = octree_from_snapshot(s)

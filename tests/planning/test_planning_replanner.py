@@ -4,8 +4,10 @@ replans from where, and what it reports."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
+import pytest
 import shipped_settings
 
 from avoidd.mapping.snapshot import MapExport
@@ -261,3 +263,22 @@ def test_a_refinement_cut_short_by_a_map_resumes_within_its_budget() -> None:
     assert r.step(0.2) == [] and r.has_work
     assert r.step(0.3) == [] and not r.has_work
     assert [round(b, 3) for b in budgets] == [0.25, 0.15]
+
+
+def test_updates_say_how_old_the_map_is_and_how_often_maps_come() -> None:
+    """For the speed cap on slow maps: the newest frame in the map planned on (its export
+    time when it names none) and the time between the maps planned on lately."""
+    r, _, _ = _replanner(lambda t: FakeWorld(t))
+    r.request(1, START, GOAL)
+    r.on_map(replace(_export(1.0), seen_t_s=0.7))
+    (first,) = r.step(1.0)
+    assert isinstance(first, PathUpdate)
+    assert (first.seen_t_s, first.map_period_s) == (0.7, None)  # one map: no period yet
+    r.step(1.05)  # the refinement
+    path = r._leg.path.points
+    r.progress(path[0], path[0], (0.0, 0.0, 0.0))
+    for t_s, seen in ((1.5, 1.2), (1.6, None)):
+        r.on_map(replace(_export(t_s), seen_t_s=seen))
+        (update,) = r.step(t_s)
+    assert isinstance(update, FreeUpdate)
+    assert update.seen_t_s == 1.6 and update.map_period_s == pytest.approx(0.5)
