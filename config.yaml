@@ -292,6 +292,9 @@ safety:
   # HEARTBEAT is missing for link.heartbeat_timeout_s the daemon sends nothing to fly with,
   # and after the link returns it flies on only if the vehicle is still in GUIDED.
   # Seconds without a depth frame, 0.05..5; 0.3 brakes within 0.5 s of the camera dropping.
+  # Frames that come slowly but steadily (a CPU short of time) are lost only once three of
+  # their own intervals late, and at most five times this; the speed cap on slow maps
+  # (guidance.map_budget_m) slows the vehicle meanwhile.
   camera_timeout_s: 0.3
   # Seconds of depth frames repeating bit for bit (a hung driver; a real camera's noise
   # never repeats), 0..5; 0 turns the check off, for a simulated camera without noise.
@@ -305,6 +308,8 @@ safety:
   # Seconds held after a pose jump while the map is rebuilt, 0.1..10.
   pose_settle_s: 1.0
   # Seconds without a new map for the planner, 0.1..10; keep it above 1/map.snapshot_rate_hz.
+  # As for the camera, maps slow but steady are stale only three of their intervals late,
+  # and at most five times this.
   map_timeout_s: 1.0
   # Seconds without an answer from the planner process before it is restarted, 0.2..30.
   planner_timeout_s: 2.0

@@ -197,22 +197,24 @@ class LegFlight:
                                  WARNING)
 
     def _tell_map_speed(self, now: float) -> None:
-        """The GCS hears when maps come too late or slowly for the speed asked for, and when
-        they keep time again, once each: when the budget binds (`map_budget_m`), not when
-        only the space seen free ahead does (that is the follower's own braking short of
-        unseen space, which a healthy flight does too). It hears of time again only with
-        `_ON_TIME_MARGIN` to spare, so a pace near the limit is not a stream of notices."""
+        """The GCS hears when maps come too late or slowly for the speed flown otherwise
+        (the mission's, or a slow link's or the movers' cap), and when they keep time again,
+        once each: when the budget binds (`map_budget_m`), not when only the space seen
+        free ahead does (that is the follower's own braking short of unseen space, which a
+        healthy flight does too). It hears of time again only with `_ON_TIME_MARGIN` to
+        spare, so a pace near the limit is not a stream of notices."""
         pace = self._map_pace
         if pace is None or self.settings.mode == "thesis":
             return
         blind = pace.blind_s(now)
         by_budget = map_speed_cap(blind, math.inf, self.settings.map_budget_m,
                                   self.settings.max_accel_m_s2)
-        if not self._slow_map_told and by_budget < self.speed_m_s:
+        others = min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
+        if not self._slow_map_told and by_budget < others:
             self._slow_map_told = True
             self.port.statustext(f"maps slow ({blind:.2f} s blind): speed "
                                  f"{self._map_cap_m_s(now):.1f} m/s", WARNING)
-        elif self._slow_map_told and by_budget >= _ON_TIME_MARGIN * self.speed_m_s:
+        elif self._slow_map_told and by_budget >= _ON_TIME_MARGIN * others:
             self._slow_map_told = False
             self.port.statustext("maps on time again: full speed", WARNING)
 
