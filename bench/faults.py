@@ -5,8 +5,9 @@ Run: .venv/bin/python bench/faults.py [--faults a,b] [--jobs J] [--seed S] [--co
 
 Every flight uses the smooth mode's config and the autopilot set up as the README asks
 (GUID_TIMEOUT 0.5 s). Link faults hit both directions of the daemon's link for the whole
-flight; the others start when the vehicle first exceeds 2 m/s (cruise has begun) and last
-their duration. Planning costs modelled compute time, so every run repeats exactly.
+flight, and a starved CPU slows perception and planning for the whole flight; the others
+start when the vehicle first exceeds 2 m/s (cruise has begun) and last their duration.
+Planning costs modelled compute time, so every run repeats exactly.
 
 Per fault it prints:
 
