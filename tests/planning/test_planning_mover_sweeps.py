@@ -11,6 +11,7 @@ import shipped_settings
 from planning_scenes import add_box, free_tree, world_of
 
 from avoidd.mapping.movers import SweptBox
+from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.mover_sweeps import Sweeps
 from avoidd.planning.replanner import FreeUpdate, PathUpdate, Replanner, ReplanSettings
 
@@ -99,6 +100,10 @@ class _Straight:
         return Path((tuple(start), tuple(goal)), source="straight")
 
 
+# A new map's export; the world built from it is the test's own (`r._build`).
+_MAP = MapExport(b"", 0.1, 0.1, 0, ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))
+
+
 def _replanner(sweeps: Sweeps) -> Replanner:
     r = Replanner(ReplanSettings(shipped_settings.planner()), _Straight(), needs_map=False)
     r.world = _World()
@@ -111,7 +116,7 @@ def _replanner(sweeps: Sweeps) -> Replanner:
 def test_the_replanner_yields_short_of_a_sweep_without_replanning():
     r = _replanner(Sweeps([_walker((6.0, -3.0), (0.0, 1.5))], RADIUS, HALF_H))
     r.progress((1.0, 0.0, -1.5), (1.0, 0.0, -1.5), (2.0, 0.0, 0.0))
-    r._export = object()  # a new map: a re-check is due
+    r._export = _MAP  # a new map: a re-check is due
     r._build = lambda *a: r.world
     updates = r.step(0.1)
     assert len(updates) == 1 and isinstance(updates[0], FreeUpdate)
@@ -123,7 +128,7 @@ def test_the_replanner_yields_short_of_a_sweep_without_replanning():
 def test_the_replanner_steps_out_of_the_way_of_a_walker_coming_at_it():
     r = _replanner(Sweeps([_walker((9.0, 0.0), (-1.5, 0.0))], RADIUS, HALF_H))
     r.progress((6.0, 0.0, -1.5), (6.0, 0.0, -1.5), (0.0, 0.0, 0.0))
-    r._export = object()
+    r._export = _MAP
     r._build = lambda *a: r.world
     updates = r.step(0.1)
     assert len(updates) == 1 and isinstance(updates[0], PathUpdate)
