@@ -219,13 +219,13 @@ class Companion:
             pose_age_s=None if math.isinf(pose) else pose,
             pose_jump_age_s=age(self._pose_jump_t_s),
             camera_age_s=age(self._frame_t_s),
-            camera_period_s=self._frame_cadence.period_s,
+            camera_period_s=self._frame_cadence.typical_s,
             camera_frozen_s=0.0 if self._frozen_since_s is None
             else max(0.0, now - self._frozen_since_s),
             # Before its first map the planner holds by itself ("waiting for the map"), and
             # a take-off needs none: only a map that stops coming is a failure here.
             map_age_s=0.0 if self._map_t_s is None else age(self._map_t_s),
-            map_period_s=self._map_cadence.period_s,
+            map_period_s=self._map_cadence.typical_s,
             planner_age_s=age(getattr(self.planning, "last_heard_s", now)),
             planner_alive=getattr(self.planning, "alive", True),
             camera_expected=self._camera_expected,

@@ -28,3 +28,15 @@ def _fed(*stamps: float | None) -> Cadence:
 def test_period(stamps, period) -> None:
     got = _fed(*stamps).period_s
     assert got == (None if period is None else pytest.approx(period))
+
+
+@pytest.mark.parametrize(("stamps", "typical"), [
+    ((), None),
+    ((1.0, 1.5), 0.5),
+    ((0.0, 0.3, 0.6, 0.9), 0.3),  # slow but steady
+    ((0.0, 0.1, 0.2, 2.2), 0.1),  # a dropout that just ended is not the stream's rhythm
+    ((0.0, 0.1, 1.1, 2.1), 1.0),  # a stream that slowed for good is
+])
+def test_typical(stamps, typical) -> None:
+    got = _fed(*stamps).typical_s
+    assert got == (None if typical is None else pytest.approx(typical))

@@ -18,8 +18,9 @@ The ladder, worst rung wins:
 
 Slow is not lost: a camera or map stream that keeps time, only slowly (a CPU short of
 time), is judged against its own rhythm. Its limit stretches to `STEADY_PERIODS` of its
-measured period (`HealthInputs.camera_period_s`, `map_period_s`), at most `STRETCH_MAX`
-times the configured one; the speed cap on old maps (avoidd.mission.map_cap) slows the
+typical interval lately (`HealthInputs.camera_period_s`, `map_period_s`: the median, which
+the gap of a dropout just ended does not stretch), at most `STRETCH_MAX` times the
+configured one; the speed cap on old maps (avoidd.mission.map_cap) slows the
 vehicle meanwhile, so it flies slower instead of holding on every late frame. A stream that
 stops is still lost: its age passes any stretched limit within `STRETCH_MAX` times the
 configured one.
@@ -150,8 +151,8 @@ class HealthInputs:
     camera_expected: bool  # False: no camera, or a planner that ignores the map
     planner_expected: bool  # False: no planner process (straight_line plans inline)
     pose_jump_age_s: float | None = None  # since the position estimate last jumped; None: never
-    camera_period_s: float | None = None  # between frames lately (Cadence); None: unknown
-    map_period_s: float | None = None  # between maps lately (Cadence); None: unknown
+    camera_period_s: float | None = None  # typical between frames (Cadence); None: unknown
+    map_period_s: float | None = None  # typical between maps (Cadence); None: unknown
     flying_mission: bool = False  # the sequencer is streaming a mission (ACTIVE vs STANDBY)
     awaiting_guided: bool = False  # the previous Health.awaiting_guided
 
