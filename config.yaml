@@ -86,6 +86,13 @@ guidance:
   # setpoint takes effect late; the speed is capped so the vehicle flies at most this far in
   # one round trip (measured by TIMESYNC): 0.4 s of round trip caps it at 0.75 m/s. 0 = no cap.
   latency_budget_m: 0.3
+  # Metres, 0..10: on a CPU short of time perception falls behind, and what the vehicle
+  # knows of the space ahead is the newest map as its last frame showed it. From that frame
+  # until the next map is acted on (the map's age when it reaches guidance plus the time
+  # between maps) the vehicle flies blind; the speed is capped so that stretch is at most
+  # this long, and so the vehicle could still stop inside the space that map saw free:
+  # maps 0.5 s old and 0.5 s apart cap it at 1.5 m/s. 0 = no cap.
+  map_budget_m: 1.5
   # Metres: in thesis mode the next path waypoint is sent within this distance, 0.05..2.
   thesis_accept_m: 0.15
   # What the path is sent as: position_velocity (position targets with the path's velocity
@@ -285,6 +292,9 @@ safety:
   # HEARTBEAT is missing for link.heartbeat_timeout_s the daemon sends nothing to fly with,
   # and after the link returns it flies on only if the vehicle is still in GUIDED.
   # Seconds without a depth frame, 0.05..5; 0.3 brakes within 0.5 s of the camera dropping.
+  # Frames that come slowly but steadily (a CPU short of time) are lost only once three of
+  # their own intervals late, and at most five times this; the speed cap on slow maps
+  # (guidance.map_budget_m) slows the vehicle meanwhile.
   camera_timeout_s: 0.3
   # Seconds of depth frames repeating bit for bit (a hung driver; a real camera's noise
   # never repeats), 0..5; 0 turns the check off, for a simulated camera without noise.
@@ -298,6 +308,8 @@ safety:
   # Seconds held after a pose jump while the map is rebuilt, 0.1..10.
   pose_settle_s: 1.0
   # Seconds without a new map for the planner, 0.1..10; keep it above 1/map.snapshot_rate_hz.
+  # As for the camera, maps slow but steady are stale only three of their intervals late,
+  # and at most five times this.
   map_timeout_s: 1.0
   # Seconds without an answer from the planner process before it is restarted, 0.2..30.
   planner_timeout_s: 2.0

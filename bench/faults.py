@@ -5,8 +5,9 @@ Run: .venv/bin/python bench/faults.py [--faults a,b] [--jobs J] [--seed S] [--co
 
 Every flight uses the smooth mode's config and the autopilot set up as the README asks
 (GUID_TIMEOUT 0.5 s). Link faults hit both directions of the daemon's link for the whole
-flight; the others start when the vehicle first exceeds 2 m/s (cruise has begun) and last
-their duration. Planning costs modelled compute time, so every run repeats exactly.
+flight, and a starved CPU slows perception and planning for the whole flight; the others
+start when the vehicle first exceeds 2 m/s (cruise has begun) and last their duration.
+Planning costs modelled compute time, so every run repeats exactly.
 
 Per fault it prints:
 
@@ -28,7 +29,8 @@ Per fault it prints:
   if it never took off; "hovering" if it stopped in the air on its own, without a failsafe
   verdict); if it did hold, the worst hold's time from the verdict.
 - done / mission: whether the vehicle reached the last waypoint (within 1 m) and ended
-  disarmed on the ground, and seconds from arming to disarming.
+  disarmed on the ground, and seconds from arming to disarming; top: its fastest
+  horizontal speed in the air (a starved CPU must slow it, not stop it).
 
 Figures are measured in one run, not asserted. The last line is one JSON object; its
 worst_time_to_safe_s is over the faults that reached a safe state, never_safe counts the
@@ -83,7 +85,8 @@ GLITCH_NED = (0.0, 2.0, 0.0)  # the GPS jump: 2 m east, across the track
 @dataclass(frozen=True)
 class Fault:
     """One named case. `link`: Pipe settings on both directions of the daemon's link, for
-    the whole flight; `inject`: what starts at cruise and, `duration_s` later, ends."""
+    the whole flight; `cpu`: how starved perception and planning are, for the whole flight
+    (`_starve`); `inject`: what starts at cruise and, `duration_s` later, ends."""
 
     name: str
     what: str
@@ -91,6 +94,7 @@ class Fault:
     hold: bool = False  # the daemon must answer it with a hold
     options: dict[str, float] = field(default_factory=dict)
     link: dict[str, float] = field(default_factory=dict)
+    cpu: dict[str, float] = field(default_factory=dict)  # `_starve`'s, the whole flight
     inject: str | None = None
     duration_s: float = 0.0
 
@@ -117,6 +121,8 @@ FAULTS = (
           inject="planner_kill"),
     Fault("daemon_killed", "kill -9 of the daemon; restarted 5 s later", hold=True,
           inject="daemon_kill", duration_s=5.0),
+    Fault("cpu_starved", "a fifth of the frames, mapped 0.2 s late; planning 3x slower",
+          cpu={"every": 5, "late_s": 0.2, "planner": 3.0}),
 )
 BY_NAME = {f.name: f for f in FAULTS}
 
@@ -170,6 +176,7 @@ class Run:
     notes: str
     wall_s: float
     error: str = ""
+    top_speed_m_s: float = 0.0  # the fastest, in the air (a starved daemon flies slower)
 
     @property
     def flyaway(self) -> bool:
@@ -249,6 +256,17 @@ def _report_perception(onboard: OnboardPerception, companion: Companion) -> None
         companion.on_obstacle_sectors(sectors)
 
 
+def _starve(flight: Flight, every: float = 1, late_s: float = 0.0,
+            planner: float = 1.0) -> None:
+    """A CPU shared with busy processes: perception reads only every `every`-th frame and
+    maps each `late_s` after it came, and each planning step takes `planner` times its
+    compute time (avoidd.sim.onboard, avoidd.planning.service)."""
+    assert flight.onboard is not None and isinstance(flight.companion.planning, InlinePlanning)
+    flight.onboard.starve_every = int(every)
+    flight.onboard.starve_late_s = late_s
+    flight.companion.planning.slowdown = planner
+
+
 def _nothing(ctx: Context) -> None:
     """The daemon undoes this fault itself (it restarts the planner)."""
 
@@ -294,6 +312,8 @@ def fly(fault: Fault, seed: int = 0, base: Config | None = None) -> Run:
     pipes = _pipes(fault, seed)
     flight = make_flight(config=config, options=sim_options(fault, world.spec.home, seed),
                          world=world, camera_fps=CAMERA_FPS, **pipes)
+    if fault.cpu:
+        _starve(flight, **fault.cpu)
     monitor = Monitor(flight)
     flight.harness.add_ticker(monitor.tick)
     ctx = Context(flight, monitor, config, seed, [flight.companion])
@@ -361,7 +381,8 @@ def judge(fault: Fault, ctx: Context, items: list[MissionItem], onset: float | N
                min_clearance_m=seen.min_m, max_deviation_m=deviation,
                corridor_m=stopping_m(top, config, options), onset_s=onset, travel_m=travel,
                stop_bound_m=bound, time_to_safe_s=safe, safe_by=safe_by,
-               mission_s=_mission_s(f), notes=_notes(ctx, pipes), wall_s=wall_s, error=error)
+               mission_s=_mission_s(f), notes=_notes(ctx, pipes), wall_s=wall_s, error=error,
+               top_speed_m_s=top)
 
 
 def _at(samples: list[Sample], t_s: float) -> Sample:
@@ -458,6 +479,8 @@ def _notes(ctx: Context, pipes: dict[str, Pipe]) -> str:
         notes.append(f"planner restarts {restarts}")
     if ctx.monitor.reasons:
         notes.append("verdicts: " + ", ".join(sorted(ctx.monitor.reasons)))
+    if any("maps slow" in t for t in ctx.flight.texts()):
+        notes.append("speed capped on slow maps")
     stats = ctx.flight.onboard.pipeline.stats if ctx.flight.onboard is not None else None
     if stats is not None and stats.dropped_no_pose > 0.25 * stats.frames:
         notes.append(f"{stats.dropped_no_pose}/{stats.frames} frames without a pose")
@@ -484,6 +507,7 @@ COLUMNS = [
     ("corridor", "corridor m", ".2f"), ("travel", "held m", ".2f"),
     ("bound", "stop m", ".2f"), ("flyaway", "fly-away", "s"), ("safe", "safe s", ".2f"),
     ("by", "by", "s"), ("done", "done", "s"), ("mission", "mission s", ".1f"),
+    ("top", "top m/s", ".2f"),
     ("wall", "wall s", ".0f"), ("notes", "notes", "s"),
 ]
 
@@ -495,7 +519,8 @@ def row(r: Run) -> dict:
         "dev": r.max_deviation_m, "corridor": r.corridor_m, "travel": r.travel_m,
         "bound": r.stop_bound_m, "flyaway": "FLY-AWAY" if r.flyaway else "-",
         "safe": r.time_to_safe_s, "by": r.safe_by, "done": "yes" if r.finished else "NO",
-        "mission": r.mission_s, "wall": r.wall_s, "notes": r.notes or "-",
+        "mission": r.mission_s, "top": r.top_speed_m_s, "wall": r.wall_s,
+        "notes": r.notes or "-",
     }
 
 
@@ -529,6 +554,7 @@ def _per_fault(r: Run) -> dict:
         "time_to_safe_s": rounded(r.time_to_safe_s), "min_clearance_m": rounded(r.min_clearance_m),
         "max_deviation_m": rounded(r.max_deviation_m), "held_travel_m": rounded(r.travel_m),
         "stopping_m": rounded(r.stop_bound_m), "mission_s": rounded(r.mission_s),
+        "top_speed_m_s": rounded(r.top_speed_m_s),
     }
 
 
