@@ -127,8 +127,10 @@ def check_outcome(doc: Any, make: Any) -> None:
         body = doc.get(section)
         if key and isinstance(body, dict):
             rule = FIELDS[section][key].metadata["rule"] if key in FIELDS[section] else None
-            sibling = rule.at_most if rule else None
-            assert key in {str(k) for k in body} or sibling in body, err
+            # A pair out of order is named by the key that holds the rule; the sibling it
+            # must not exceed, or stay below, may be the one the document wrote.
+            siblings = {rule.at_most, rule.below} - {None} if rule else set()
+            assert key in {str(k) for k in body} or siblings & set(body), err
         return
     assert isinstance(config, Config)
     assert isinstance(doc, dict)
