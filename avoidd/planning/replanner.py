@@ -194,10 +194,11 @@ class Replanner:
 
     @property
     def has_work(self) -> bool:
-        """Something is waiting to be done by `step`: a map, a replan or a refinement."""
+        """Something is waiting to be done by `step` for a leg: a map, a replan or a
+        refinement (a map that came without a leg waits for one)."""
         leg = self._leg
-        return self._export is not None or (leg is not None and (
-            leg.blocked_prefix is not None or leg.refine or leg.path is None))
+        return leg is not None and (self._export is not None or leg.blocked_prefix is not None
+                                    or leg.refine or leg.path is None)
 
     def close(self) -> None:
         """Drop the world and the planner (OMPL objects) so nothing outlives the process."""
@@ -214,8 +215,7 @@ class Replanner:
         refine a fresh path. `now` only paces the extension of partial paths."""
         fresh_map = self._export is not None
         leg = self._leg
-        if leg is None:
-            self._export = None
+        if leg is None:  # the newest map is kept: a leg asked for after a hold plans on it
             return []
         if fresh_map:
             self._build_world(leg)

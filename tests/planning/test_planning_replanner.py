@@ -231,6 +231,18 @@ def test_a_partial_path_is_extended_toward_the_goal() -> None:
     assert extended.reason == "extended" and extended.path.goal[0] > first.path.goal[0]
 
 
+def test_a_map_that_came_without_a_leg_is_planned_on_when_one_is_asked_for() -> None:
+    """After a hold the next leg plans on the newest map, not waits for another or plans
+    on the one from before the hold."""
+    r, planner, built = _replanner(lambda t: FakeWorld(t))
+    r.on_map(_export(0.1))
+    r.on_map(_export(0.3))
+    assert r.step(0.3) == [] and not r.has_work
+    r.request(1, START, GOAL)
+    (update,) = r.step(0.35)
+    assert isinstance(update, PathUpdate) and update.map_t_s == 0.3
+
+
 def test_cancel_stops_planning() -> None:
     r, planner, _ = _replanner(lambda t: FakeWorld(t))
     r.request(1, START, GOAL)
