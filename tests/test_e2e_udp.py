@@ -9,11 +9,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import os
-import queue
 import shutil
 import socket
-import subprocess
 import sys
 import threading
 import time
@@ -27,6 +24,7 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.wpl import read_wpl, write_wpl
 from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
+from avoidd.sim.processes import Process
 from avoidd.sim.report import summarize
 from avoidd.sim.route import mission_route
 from avoidd.sim.track import TrackSample, read_track
@@ -41,54 +39,6 @@ pytestmark = [
     pytest.mark.realtime,
     pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed"),
 ]
-
-
-
-class Process:
-    """A child process whose output lines are collected by a thread, for waiting on text."""
-
-    def __init__(self, name: str, argv: list[str], stdin: bool = False,
-                 cwd: Path = ROOT) -> None:
-        self.name = name
-        self.lines: list[str] = []
-        self._new: queue.Queue[str] = queue.Queue()
-        env = dict(os.environ, PYTHONUNBUFFERED="1", HOME=str(cwd))
-        self.proc = subprocess.Popen(
-            argv, stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=cwd)
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def send(self, command: str) -> None:
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-
-    def wait_for(self, text: str, timeout_s: float, start: int = 0) -> int:
-        """Index of the first line from `start` containing `text`."""
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            for i in range(start, len(self.lines)):
-                if text in self.lines[i]:
-                    return i
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        tail = "\n".join(self.lines[-30:])
-        raise AssertionError(f"{self.name}: no {text!r} within {timeout_s} s; last lines:\n{tail}")
-
-    def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(3)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
 
 
 class StatusListener:
@@ -179,7 +129,7 @@ class Loopback:
 
     def start(self, name: str, argv: list[str]) -> Process:
         """Starts a process that is stopped with the others when the flight ends."""
-        process = Process(name, argv)
+        process = Process(name, argv, cwd=ROOT)
         self.procs.append(process)
         return process
 
@@ -206,8 +156,8 @@ def armed_in_guided(tmp: Path, sim_args: Sequence[str] = ()) -> Iterator[Loopbac
                                             "--udp-out", f"127.0.0.1:{daemon_port}",
                                             "--udp-out", f"127.0.0.1:{gcs_port}",
                                             "--ekf-ready-s", "2", "--track", str(track_path),
-                                            *sim_args]))
-        daemon = Process("avoidd run", run)
+                                            *sim_args], cwd=ROOT))
+        daemon = Process("avoidd run", run, cwd=ROOT)
         procs.append(daemon)
         gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
                                    f"--out=udpout:127.0.0.1:{status.port}",

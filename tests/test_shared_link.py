@@ -122,9 +122,9 @@ def test_the_daemon_flies_the_demo_behind_a_router_and_the_gcs_sees_it(tmp_path)
         procs.append(Process("avoidd sim", [
             str(BIN / "avoidd"), "sim", "--tcp-port", "0",
             "--udp-out", f"127.0.0.1:{autopilot_port}", "--ekf-ready-s", "2",
-            "--track", str(track_path)]))
+            "--track", str(track_path)], cwd=ROOT))
         procs.append(Process("avoidd run", [str(BIN / "avoidd"), "run", "--config",
-                                            str(config)]))
+                                            str(config)], cwd=ROOT))
         gcs = Process("mavproxy", [MAVPROXY, f"--master=udpout:127.0.0.1:{gcs_port}",
                                    f"--out=udpout:127.0.0.1:{tap.port}", "--no-state",
                                    "--nowait"], stdin=True, cwd=tmp_path)
