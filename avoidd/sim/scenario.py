@@ -26,7 +26,7 @@ from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
 from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
 from avoidd.settings_from_config import airframe_half_m
-from avoidd.sim.assessment import clearance, track_length_m
+from avoidd.sim.assessment import Clearance, clearance, track_length_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world
 from avoidd.sim.options import SimOptions
@@ -223,20 +223,47 @@ def run_scenario(scenario: Scenario, *, config: Config | None = None,
     return judge(scenario, flight, items, config, error, cpu, wall)
 
 
-def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: Config,
-          error: str, cpu_s: float, wall_s: float) -> RunResult:
-    world = flight.world
-    assert world is not None
-    track = list(flight.sim.track)
+@dataclass(frozen=True)
+class TrackVerdict:
+    """What a true track says about a mission flown in a true world, whichever vehicle flew
+    it: this simulator's or another's (ArduPilot SITL, bench/sitl.py)."""
+
+    clearance: Clearance
+    legs: list[tuple[float, float, float]]  # the mission's horizontal part (_flown_legs)
+    flown_m: float
+    mission_s: float
+    optimum_m: float  # NaN: the true world leaves no route
+    optimum_points: list[tuple[float, float, float]]
+
+    @property
+    def path_ratio(self) -> float:
+        return self.flown_m / self.optimum_m if self.optimum_m > 0 else math.nan
+
+
+def judge_track(track: list[TrackSample], world: World, items: list[MissionItem],
+                home: GeoPoint, config: Config) -> TrackVerdict:
+    """Clearance of the airframe along `track` against `world`, and the flown length and
+    time against the optimum for the mission `items` (NED about `home`)."""
     seen = clearance(track, world, airframe_half_m(config))
-    route = mission_route(items, flight.sim.options.home)
-    legs = _flown_legs(route)
+    legs = _flown_legs(mission_route(items, home))
     try:
         optimum = best_route(world, legs, config)
         optimum_m, optimum_points = optimum.length_m, list(optimum.points)
     except ValueError:
         optimum_m, optimum_points = math.nan, []
     flown_m, mission_s = flown(track, legs)
+    return TrackVerdict(seen, legs, flown_m, mission_s, optimum_m, optimum_points)
+
+
+def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: Config,
+          error: str, cpu_s: float, wall_s: float) -> RunResult:
+    world = flight.world
+    assert world is not None
+    track = list(flight.sim.track)
+    verdict = judge_track(track, world, items, flight.sim.options.home, config)
+    seen, legs = verdict.clearance, verdict.legs
+    flown_m, mission_s = verdict.flown_m, verdict.mission_s
+    optimum_m, optimum_points = verdict.optimum_m, verdict.optimum_points
     log = flight.log
     replans_s = [t for t, _, reason in log.paths if reason in ("blocked", "strayed", "escape")]
     cam = config.camera
