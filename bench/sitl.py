@@ -248,7 +248,8 @@ def start_mission(r: Rig, mission: Path) -> None:
     """As a pilot at MAVProxy does: GUID_TIMEOUT set, the mission uploaded (and avoidd
     saying it loaded it), GUIDED, then arm until SITL says armed."""
     r.gcs.wait_for("online system 1", 60)
-    r.gcs.send(f"param set GUID_TIMEOUT {GUID_TIMEOUT_S}")
+    r.gcs.wait_for("Received", 120)  # MAVProxy sets only a parameter it has downloaded
+    _set_parameter(r.gcs, "GUID_TIMEOUT", GUID_TIMEOUT_S)
     r.gcs.send(f"wp load {mission}")
     r.gcs.wait_for("Sent all", 60)
     r.wait(lambda t: t.said("avoidd: mission loaded"), 60, "'avoidd: mission loaded'")
@@ -261,6 +262,20 @@ def start_mission(r: Rig, mission: Path) -> None:
         r.gcs.send("arm throttle")
         with contextlib.suppress(FlightFailed):
             r.wait(lambda t: t.armed, 3.0, "armed")
+
+
+def _set_parameter(gcs: Process, name: str, value: float, attempts: int = 3) -> None:
+    """`param set`, then `param show` until MAVProxy shows the value."""
+    for _ in range(attempts):
+        gcs.send(f"param set {name} {value}")
+        time.sleep(1.0)
+        mark = len(gcs.lines)
+        gcs.send(f"param show {name}")
+        shown = gcs.lines[gcs.wait_for(name, 10, start=mark)].split()
+        with contextlib.suppress(IndexError, ValueError):
+            if abs(float(shown[1]) - value) < 1e-6:
+                return
+    raise FlightFailed(f"{name} never became {value}")
 
 
 def _to_the_end(r: Rig, timeout_s: float) -> bool:
@@ -349,8 +364,8 @@ def fly(world: str, kind: str, args: argparse.Namespace) -> SitlRun:
             finally:
                 with r.tap.lock:
                     track = list(r.truth.track)
-    except FlightFailed as err:
-        result.error = str(err)
+    except (FlightFailed, AssertionError) as err:  # AssertionError: Process.wait_for's
+        result.error = str(err).splitlines()[0]
     (work / "track.jsonl").write_text("".join(json.dumps(asdict(s)) + "\n" for s in track))
     if track:
         result.verdict = judge_track(track, World(spec), items, spec.home, config)
