@@ -50,7 +50,14 @@ from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mission.wpl import write_wpl  # noqa: E402
 from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.processes import Process  # noqa: E402
-from avoidd.sim.scenario import WORLDS, Scenario, judge_track, scenario_source  # noqa: E402
+from avoidd.sim.scenario import (  # noqa: E402
+    CAMERA_FPS,
+    WORLDS,
+    Scenario,
+    judge_track,
+    scenario_config,
+    scenario_source,
+)
 from avoidd.sim.world import World  # noqa: E402
 from bench.faults import stopping_m  # noqa: E402
 from bench.sitl_judge import SitlRun, overshoot, row, speed_m_s, stop_time_s, summary  # noqa: E402
@@ -88,10 +95,23 @@ def sitl_argv(arducopter: Path, defaults: str, instance: int, home: GeoPoint) ->
 
 
 def daemon_config(link_port: int, camera_socket: str) -> str:
-    """The daemon's config.yaml: the shipped defaults, on SITL's SERIAL1, seeing the camera."""
+    """The daemon's config.yaml: the shipped defaults on SITL's SERIAL1, seeing the camera
+    in the scenario suite's mode (scenario_config: 640x360)."""
+    cam = scenario_config("smooth").camera
     return (f"link:\n  url: tcp:127.0.0.1:{link_port}\n"
             f"camera:\n  source: sim\n  sim_socket: {camera_socket}\n"
+            f"  width: {cam.width}\n  height: {cam.height}\n  fx: {cam.fx}\n  fy: {cam.fy}\n"
+            f"  cx: {cam.cx}\n  cy: {cam.cy}\n"
             "recording:\n  flight_logs: false\n")
+
+
+def camera_argv(world_file: Path, master_port: int, camera_socket: str) -> list[str]:
+    """`avoidd sim camera` as the scenario suite's camera: its resolution and frame rate."""
+    cam = scenario_config("smooth").camera
+    return [sys.executable, "-m", "avoidd", "sim", "camera", "--world", str(world_file),
+            "--master", f"tcp:127.0.0.1:{master_port}", "--camera-socket", camera_socket,
+            "--camera-resolution", f"{cam.width}x{cam.height}",
+            "--camera-fps", f"{CAMERA_FPS:g}"]
 
 
 def _tcp_ports_in_use() -> set[int]:
@@ -216,7 +236,8 @@ def rig(arducopter: Path, defaults: str, world_file: Path, home: GeoPoint,
     tap = TruthTap(truth)
     procs: list[Process] = []
     try:
-        procs.append(Process("sitl", sitl_argv(arducopter, defaults, instance, home), cwd=work))
+        procs.append(Process("sitl", sitl_argv(arducopter, defaults, instance, home), cwd=work,
+                             log=work / "sitl.log"))
         end = time.monotonic() + 30
         while not _listening(gcs_port):
             if time.monotonic() > end or procs[0].proc.poll() is not None:
@@ -225,22 +246,20 @@ def rig(arducopter: Path, defaults: str, world_file: Path, home: GeoPoint,
             time.sleep(0.1)
         gcs = Process("mavproxy", [MAVPROXY, f"--master=tcp:127.0.0.1:{gcs_port}",
                                    f"--out=udpout:127.0.0.1:{tap.port}", "--no-state",
-                                   "--nowait", "--streamrate=-1"], stdin=True, cwd=work, env=env)
+                                   "--nowait", "--streamrate=-1"], stdin=True, cwd=work, env=env,
+                      log=work / "mavproxy.log")
         procs.append(gcs)
-        procs.append(Process("camera", [sys.executable, "-m", "avoidd", "sim", "camera",
-                                        "--world", str(world_file), "--master",
-                                        f"tcp:127.0.0.1:{camera_port}", "--camera-socket",
-                                        sock], cwd=work, env=env))
+        procs.append(Process("camera", camera_argv(world_file, camera_port, sock), cwd=work,
+                             env=env, log=work / "camera.log"))
         daemon = Process("avoidd run", [sys.executable, "-m", "avoidd", "run", "--config",
-                                        str(config)], cwd=work, env=env)
+                                        str(config)], cwd=work, env=env,
+                         log=work / "daemon.log")
         procs.append(daemon)
         yield Rig(truth, tap, gcs, daemon, procs)
     finally:
         for p in reversed(procs):
             p.stop()
         tap.close()
-        for p in procs:
-            (work / f"{p.name.replace(' ', '_')}.log").write_text("\n".join(p.lines) + "\n")
         shutil.rmtree(sock_dir, ignore_errors=True)
 
 
@@ -271,9 +290,9 @@ def _set_parameter(gcs: Process, name: str, value: float, attempts: int = 3) -> 
         time.sleep(1.0)
         mark = len(gcs.lines)
         gcs.send(f"param show {name}")
-        shown = gcs.lines[gcs.wait_for(name, 10, start=mark)].split()
+        line = gcs.lines[gcs.wait_for(name, 10, start=mark)]  # after the prompt, if any
         with contextlib.suppress(IndexError, ValueError):
-            if abs(float(shown[1]) - value) < 1e-6:
+            if abs(float(line.split(name, 1)[1].split()[0]) - value) < 1e-6:
                 return
     raise FlightFailed(f"{name} never became {value}")
 
@@ -364,10 +383,12 @@ def fly(world: str, kind: str, args: argparse.Namespace) -> SitlRun:
             finally:
                 with r.tap.lock:
                     track = list(r.truth.track)
+                    texts = [f"{r.truth.boot_s(t.at_s):8.2f} {t.text}\n" for t in r.truth.texts]
+                (work / "texts.log").write_text("".join(texts))
     except (FlightFailed, AssertionError) as err:  # AssertionError: Process.wait_for's
         result.error = str(err).splitlines()[0]
     (work / "track.jsonl").write_text("".join(json.dumps(asdict(s)) + "\n" for s in track))
-    if track:
+    if any(sample.armed for sample in track):
         result.verdict = judge_track(track, World(spec), items, spec.home, config)
     if killed is not None:
         result.kill = overshoot(track, killed)
@@ -419,6 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     if MAVPROXY is None:
         parser.error("MAVProxy (mavproxy.py) is not installed")
     args.worlds = [w for w in args.worlds.split(",") if w]
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # so every child is stopped too
     runs = []
     started = time.monotonic()
     for world, kind in flights(args):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -160,6 +161,9 @@ def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
                    help="UNIX socket to publish depth frames on (needed with --world)")
     g.add_argument("--camera-resolution", default="640x480", metavar="WxH",
                    help="a D435 depth mode: 1280x720, 848x480, 640x480 (default), 640x360")
+    g.add_argument("--camera-fps", default="30", metavar="FPS",
+                   help="frames per second of the vehicle's clock, 1..90 (default 30, the "
+                        "D435's; fewer leave more CPU to the daemon)")
     g.add_argument("--camera-noise", default=True, action=argparse.BooleanOptionalAction,
                    help="stereo noise, dropouts and flying pixels (default on)")
     g.add_argument("--camera-mount", default=DEFAULT_MOUNT, metavar="X,Y,Z,ROLL,PITCH,YAW",
@@ -184,6 +188,7 @@ def parse_camera_args(args: argparse.Namespace) -> CameraSetup | None:
         model = CameraModel.d435(width, height)
     except CameraModelError as err:
         raise CameraArgError(f"--camera-resolution: {str(err).split(': ', 1)[1]}") from err
+    model = dataclasses.replace(model, fps=_fps(args.camera_fps))
     if not args.camera_noise:
         model = model.without_noise()
     return CameraSetup(world, model, _mount(args.camera_mount), str(args.camera_socket))
@@ -194,6 +199,16 @@ def _resolution(value: str) -> tuple[int, int]:
     if not sep or not w.isdigit() or not h.isdigit():
         raise CameraArgError(f"--camera-resolution: expected WxH, e.g. 640x480, got {value!r}")
     return int(w), int(h)
+
+
+def _fps(value: str) -> float:
+    try:
+        fps = float(value)
+    except ValueError:
+        fps = math.nan
+    if not 1.0 <= fps <= 90.0:
+        raise CameraArgError(f"--camera-fps: expected a number in 1..90, got {value!r}")
+    return fps
 
 
 def _mount(value: str) -> Pose:

@@ -15,9 +15,11 @@ class Process:
     """A child process whose output lines are collected by a thread, for waiting on text."""
 
     def __init__(self, name: str, argv: list[str], stdin: bool = False,
-                 cwd: Path | None = None, env: dict[str, str] | None = None) -> None:
+                 cwd: Path | None = None, env: dict[str, str] | None = None,
+                 log: Path | None = None) -> None:
         self.name = name
         self.lines: list[str] = []
+        self._log = log.open("w") if log is not None else None  # written as lines come
         home = {"HOME": str(cwd)} if cwd is not None else {}
         merged = dict(os.environ, PYTHONUNBUFFERED="1", **home, **(env or {}))
         self.proc = subprocess.Popen(
@@ -29,6 +31,11 @@ class Process:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
             self.lines.append(line.rstrip("\n"))
+            if self._log is not None:
+                self._log.write(line)
+                self._log.flush()
+        if self._log is not None:
+            self._log.close()
 
     def send(self, command: str) -> None:
         assert self.proc.stdin is not None

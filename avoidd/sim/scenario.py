@@ -50,6 +50,7 @@ _NAV_WAYPOINT = 16
 _LEFT_TOP_M = 0.3  # a vehicle this far sideways from its take-off top is on its first leg
 _ARRIVED_M = 0.5  # ... and this close to the last waypoint has flown the mission
 _JITTER_DRAWS = 20  # variations of a generated world tried before flying it unvaried
+CAMERA_FPS = 15.0  # the suite's camera, at scenario_config's resolution
 
 
 class ScenarioError(ValueError):
@@ -202,7 +203,7 @@ def _jitter_goal(items: list[MissionItem], home: GeoPoint, rng: np.random.Genera
 
 
 def run_scenario(scenario: Scenario, *, config: Config | None = None,
-                 camera_fps: float = 15.0, timeout_s: float = 240.0,
+                 camera_fps: float = CAMERA_FPS, timeout_s: float = 240.0,
                  compute: str = "model") -> RunResult:
     """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it. `compute`
     as for make_flight: "model" repeats exactly, "wall" measures this machine."""

@@ -28,8 +28,10 @@ def _parse(*argv: str) -> argparse.Namespace:
 def test_a_good_command_line_parses_with_the_daemons_default_socket() -> None:
     config = camera_cli.parse_config(_parse("--master", "tcp:127.0.0.1:5762",
                                             "--world", "worlds/dense_field.yaml",
-                                            "--camera-resolution", "640x360"))
+                                            "--camera-resolution", "640x360",
+                                            "--camera-fps", "15"))
     assert config.master == "tcp:127.0.0.1:5762" and config.stream_rate_hz == 50.0
+    assert config.camera.model.fps == 15.0
     assert config.camera.socket_path == "/tmp/avoidd-camera.sock"
     assert (config.camera.model.width, config.camera.model.height) == (640, 360)
     assert camera_cli.parse_config(_parse("--master", "udpin:0.0.0.0:14550", "--world",
@@ -46,6 +48,10 @@ def test_a_good_command_line_parses_with_the_daemons_default_socket() -> None:
       "--stream-rate-hz", "-5"], "--stream-rate-hz"),
     (["--master", "tcp:127.0.0.1:5760", "--world", "worlds/dense_field.yaml",
       "--camera-resolution", "10x10"], "--camera-resolution"),
+    (["--master", "tcp:127.0.0.1:5760", "--world", "worlds/dense_field.yaml",
+      "--camera-fps", "0"], "--camera-fps"),
+    (["--master", "tcp:127.0.0.1:5760", "--world", "worlds/dense_field.yaml",
+      "--camera-fps", "fast"], "--camera-fps"),
 ])
 def test_bad_values_exit_2_with_one_line_naming_the_option(argv, option, capsys) -> None:
     assert cli.main(_parse(*argv)) == 2

@@ -16,6 +16,7 @@ from avoidd.config import config_from_mapping  # noqa: E402
 from avoidd.geo import GeoPoint, ned_to_geo  # noqa: E402
 from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
+from avoidd.sim.scenario import CAMERA_FPS  # noqa: E402
 from avoidd.sim.track import TrackSample  # noqa: E402
 from bench import sitl  # noqa: E402
 from bench.sitl_judge import SitlRun, overshoot, stop_time_s, summary  # noqa: E402
@@ -160,6 +161,13 @@ def test_ports_command_line_and_daemon_config():
     config = config_from_mapping(yaml.safe_load(sitl.daemon_config(5782, "/tmp/c.sock")))
     assert config.link.url == "tcp:127.0.0.1:5782"
     assert (config.camera.source, config.camera.sim_socket) == ("sim", "/tmp/c.sock")
+    camera = sitl.camera_argv(Path("w.yaml"), 5783, "/tmp/c.sock")
+    # The camera renders what the daemon expects: the scenario suite's mode.
+    assert camera[camera.index("--camera-resolution") + 1] == \
+        f"{config.camera.width}x{config.camera.height}"
+    assert (config.camera.fx, config.camera.cy) == (320.0, 180.0)
+    assert float(camera[camera.index("--camera-fps") + 1]) == CAMERA_FPS
+    assert camera[camera.index("--master") + 1] == "tcp:127.0.0.1:5783"
     binary = Path("/src/ardupilot/build/sitl/bin/arducopter")
     assert sitl.default_defaults(binary) == \
         Path("/src/ardupilot/Tools/autotest/default_params/copter.parm")
