@@ -60,7 +60,15 @@ from avoidd.sim.scenario import (  # noqa: E402
 )
 from avoidd.sim.world import World  # noqa: E402
 from bench.faults import stopping_m  # noqa: E402
-from bench.sitl_judge import SitlRun, overshoot, row, speed_m_s, stop_time_s, summary  # noqa: E402
+from bench.sitl_judge import (  # noqa: E402
+    SitlRun,
+    estimate_error_m,
+    overshoot,
+    row,
+    speed_m_s,
+    stop_time_s,
+    summary,
+)
 from bench.sitl_truth import SitlTruth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -383,7 +391,11 @@ def fly(world: str, kind: str, args: argparse.Namespace) -> SitlRun:
             finally:
                 with r.tap.lock:
                     track = list(r.truth.track)
+                    estimates = list(r.truth.estimates)
                     texts = [f"{r.truth.boot_s(t.at_s):8.2f} {t.text}\n" for t in r.truth.texts]
+                result.ekf_error_m = estimate_error_m(estimates)
+                (work / "estimates.jsonl").write_text("".join(
+                    json.dumps(e) + "\n" for e in estimates))
                 (work / "texts.log").write_text("".join(texts))
     except (FlightFailed, AssertionError) as err:  # AssertionError: Process.wait_for's
         result.error = str(err).splitlines()[0]

@@ -27,6 +27,16 @@ def stop_time_s(track: Sequence[TrackSample], since_s: float) -> float | None:
     return None
 
 
+def estimate_error_m(estimates: Sequence[tuple[float, Sequence[float], Sequence[float]]]
+                     ) -> float | None:
+    """Largest horizontal distance between the EKF's position and the true one: the camera
+    renders from the EKF's, so the daemon cannot see this error and keeps its margin from
+    obstacles where the EKF puts the vehicle, not where it is."""
+    if not estimates:
+        return None
+    return max(math.hypot(e[0] - t[0], e[1] - t[1]) for _, e, t in estimates)
+
+
 @dataclass(frozen=True)
 class Overshoot:
     speed_m_s: float  # at the kill
@@ -61,6 +71,7 @@ class SitlRun:
     kill: Overshoot | None = None
     kill_bound_m: float | None = None  # the README's bound at the speed of the kill
     orphans: int | None = None  # the killed daemon's children still alive a second later
+    ekf_error_m: float | None = None  # estimate_error_m
     error: str = ""
 
 
@@ -78,6 +89,8 @@ def row(r: SitlRun) -> str:
                      f"rest {r.kill.rest_m:.2f} m (bound {r.kill_bound_m or math.nan:.2f} m)")
     if r.orphans is not None:
         parts.append(f"children left {r.orphans}")
+    if r.ekf_error_m is not None:
+        parts.append(f"EKF off by up to {r.ekf_error_m:.2f} m")
     if r.error:
         parts.append(r.error)
     return "  ".join(parts)
@@ -115,6 +128,8 @@ def _flight(r: SitlRun) -> dict:
             kill_bound_m=_rounded(r.kill_bound_m))
     if r.orphans is not None:
         out["orphans"] = r.orphans
+    if r.ekf_error_m is not None:
+        out["ekf_error_m"] = _rounded(r.ekf_error_m)
     if r.error:
         out["error"] = r.error
     return out

@@ -26,7 +26,8 @@ RATE_WINDOW_S = 1.0
 AVOIDD_COMPONENT = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
 _STREAMS = ((mavlink.MAVLINK_MSG_ID_SIM_STATE, TRUTH_HZ),
             (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, STATE_HZ),
-            (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, STATE_HZ))
+            (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, STATE_HZ),
+            (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, STATE_HZ))
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,10 @@ class SitlTruth:
         self.home = home
         self.target = target
         self.track: list[TrackSample] = []
+        # The EKF's LOCAL_POSITION_NED (what the daemon and the camera see), with the true
+        # position then: (boot s, estimate NED, truth NED).
+        self.estimates: list[tuple[float, tuple[float, float, float],
+                                   tuple[float, float, float]]] = []
         self.texts: list[Text] = []  # avoidd's, in arrival order
         self.mode: int | None = None
         self.armed = False
@@ -71,6 +76,10 @@ class SitlTruth:
             self.landed_state = msg.landed_state
         elif kind == "SIM_STATE" and self._offset_s is not None and self.mode is not None:
             self._sim_state(msg, now_s)
+        elif kind == "LOCAL_POSITION_NED" and self.track:
+            s = self.track[-1]
+            self.estimates.append((msg.time_boot_ms / 1000.0, (msg.x, msg.y, msg.z),
+                                   (s.north_m, s.east_m, s.down_m)))
 
     def _sim_state(self, msg: MAVLinkMessage, now_s: float) -> None:
         lat, lon = _degrees(msg.lat_int, msg.lat), _degrees(msg.lon_int, msg.lon)

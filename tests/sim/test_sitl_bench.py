@@ -19,7 +19,13 @@ from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.sim.scenario import CAMERA_FPS  # noqa: E402
 from avoidd.sim.track import TrackSample  # noqa: E402
 from bench import sitl  # noqa: E402
-from bench.sitl_judge import SitlRun, overshoot, stop_time_s, summary  # noqa: E402
+from bench.sitl_judge import (  # noqa: E402
+    SitlRun,
+    estimate_error_m,
+    overshoot,
+    stop_time_s,
+    summary,
+)
 from bench.sitl_truth import ASK_EVERY_S, TRUTH_HZ, SitlTruth  # noqa: E402
 
 HOME = GeoPoint(45.0628, 7.659, 240.0)
@@ -181,3 +187,14 @@ def test_quick_is_dense_field_and_the_takeover_and_the_full_set_ends_with_the_ki
     kinds = sitl.flights(full)
     assert [w for w, k in kinds if k == "mission"] == list(sitl.WORLDS)
     assert kinds[-2:] == [("dense_field", "takeover"), ("single_obstacle", "kill9")]
+
+
+def test_the_ekf_estimate_is_recorded_beside_the_truth_and_its_error_measured():
+    truth = _flying_truth()
+    truth.observe(_sim_state(3.0, -1.5, 2.0), 100.205)
+    local = mavlink.MAVLink_local_position_ned_message(5210, 3.3, -1.1, -2.0, 0, 0, 0)
+    truth.observe(_wire(local), 100.215)
+    [(t_s, estimate, true)] = truth.estimates
+    assert t_s == pytest.approx(5.21) and estimate == pytest.approx((3.3, -1.1, -2.0))
+    assert estimate_error_m(truth.estimates) == pytest.approx(0.5, abs=0.02)
+    assert estimate_error_m([]) is None
