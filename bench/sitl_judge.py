@@ -79,7 +79,9 @@ def row(r: SitlRun) -> str:
     """One line for a terminal."""
     v = r.verdict
     parts = [f"{r.world:<16} {r.kind:<8}", "finished" if r.finished else "UNFINISHED"]
-    if v is not None:
+    if v is not None and not v.clearance.samples:
+        parts.append("never airborne")
+    elif v is not None:
         parts += ["HIT" if v.clearance.collided else "no hit", f"clear {v.clearance.min_m:.2f} m",
                   f"path/opt {v.path_ratio:.3f}", f"mission {v.mission_s:.1f} s"]
     if r.takeover_stop_s is not None:
@@ -117,7 +119,7 @@ def summary(runs: Sequence[SitlRun]) -> dict:
 def _flight(r: SitlRun) -> dict:
     v = r.verdict
     out: dict = {"world": r.world, "kind": r.kind, "finished": r.finished}
-    if v is not None:
+    if v is not None and v.clearance.samples:
         out.update(collided=v.clearance.collided, min_clearance_m=_rounded(v.clearance.min_m),
                    path_ratio=_rounded(v.path_ratio), mission_s=_rounded(v.mission_s))
     if r.takeover_stop_s is not None:

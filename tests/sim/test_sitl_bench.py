@@ -3,6 +3,7 @@ make SITL send it, the takeover and kill figures, the summary, and the command l
 
 from __future__ import annotations
 
+import math
 import sys
 from argparse import Namespace
 from pathlib import Path
@@ -16,13 +17,15 @@ from avoidd.config import config_from_mapping  # noqa: E402
 from avoidd.geo import GeoPoint, ned_to_geo  # noqa: E402
 from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
-from avoidd.sim.scenario import CAMERA_FPS  # noqa: E402
+from avoidd.sim.assessment import Clearance  # noqa: E402
+from avoidd.sim.scenario import CAMERA_FPS, TrackVerdict  # noqa: E402
 from avoidd.sim.track import TrackSample  # noqa: E402
 from bench import sitl  # noqa: E402
 from bench.sitl_judge import (  # noqa: E402
     SitlRun,
     estimate_error_m,
     overshoot,
+    row,
     stop_time_s,
     summary,
 )
@@ -198,3 +201,10 @@ def test_the_ekf_estimate_is_recorded_beside_the_truth_and_its_error_measured():
     assert t_s == pytest.approx(5.21) and estimate == pytest.approx((3.3, -1.1, -2.0))
     assert estimate_error_m(truth.estimates) == pytest.approx(0.5, abs=0.02)
     assert estimate_error_m([]) is None
+
+
+def test_a_flight_that_never_left_the_ground_says_so_instead_of_an_infinite_clearance():
+    grounded = TrackVerdict(Clearance(math.inf, None, 0), [], math.nan, math.nan, math.nan, [])
+    run = SitlRun("narrow_corridor", "mission", False, grounded, error="no 'mission finished'")
+    assert "never airborne" in row(run) and "inf" not in row(run)
+    assert "min_clearance_m" not in summary([run])["per_flight"][0]
