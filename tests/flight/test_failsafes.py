@@ -181,7 +181,9 @@ def test_brake_mode_hold_pauses_until_the_pilot_selects_guided(tmp_path):
     f.start()
     assert f.harness.run_until(lambda: _speed(f) > 2.0, 60)
     f.onboard.fault = "freeze"
-    assert f.harness.run_until(lambda: f.gcs.vehicle_mode == CopterMode.BRAKE, 1.0)
+    # The ground station learns the mode from HEARTBEAT at 1 Hz: detection (0.3 s) plus up
+    # to a period of it.
+    assert f.harness.run_until(lambda: f.gcs.vehicle_mode == CopterMode.BRAKE, 1.5)
     f.onboard.fault = None
     f.harness.run_for(2.0)
     assert f.gcs.vehicle_mode == CopterMode.BRAKE and _speed(f) < 0.2
