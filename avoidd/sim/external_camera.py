@@ -39,6 +39,7 @@ from avoidd.sim.world import World
 
 log = logging.getLogger(__name__)
 HISTORY_S = 2.0  # pose samples kept for interpolation
+RATE_LOG_EVERY_S = 10.0
 REBOOT_STEP_BACK_S = 1.0  # time_boot going back more than this: the autopilot restarted
 CAMERA_SYSTEM_ID = 1
 CAMERA_COMPONENT_ID = mavlink.MAV_COMP_ID_CAMERA
@@ -86,6 +87,7 @@ class ReportedPoses:
         self._next_k: int | None = None
         self.skipped = 0
         self.reboots = 0
+        self.received = {"LOCAL_POSITION_NED": 0, "ATTITUDE": 0}  # from the autopilot
 
     def observe(self, msg: MAVLinkMessage) -> None:
         """Follow the first autopilot heard: from its HEARTBEAT, since a stock ArduPilot
@@ -96,6 +98,7 @@ class ReportedPoses:
             self.source = source
         if source != self.source or kind not in ("LOCAL_POSITION_NED", "ATTITUDE"):
             return
+        self.received[kind] += 1
         t_s = msg.time_boot_ms / 1000.0
         stream = self._position if kind == "LOCAL_POSITION_NED" else self._attitude
         if stream.times and t_s < stream.times[-1] - REBOOT_STEP_BACK_S:
@@ -168,6 +171,7 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
     receiver = asyncio.create_task(_receive(link, codec, poses, requests, news),
                                    name="camera link")
     heartbeat_s = -math.inf
+    rates = PoseRateLog(time.monotonic())
     try:
         await server.start()
         await renderer.start()
@@ -193,6 +197,9 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
                 link.send(codec.encode(msg))
             due = poses.due_frame()
             publisher.stats.skipped = poses.skipped
+            line = rates.due(now, poses, publisher.stats.frames)
+            if line:
+                log.info("external camera: %s", line)
             if due is not None and publisher.has_clients:
                 t_s, body = due
                 await publisher.publish(round(t_s * 1e6), body.compose(mount))
@@ -204,6 +211,27 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
         await server.close()
         await renderer.close()
         await link.close()
+
+
+class PoseRateLog:
+    """Every `RATE_LOG_EVERY_S`, how many pose reports came and frames went out: a camera
+    that renders only once both streams have passed a frame's time shows here when one of
+    them slows down."""
+
+    def __init__(self, now: float) -> None:
+        self._since = now
+        self._last: tuple[int, int, int, int] = (0, 0, 0, 0)
+
+    def due(self, now: float, poses: ReportedPoses, sent: int) -> str | None:
+        span = now - self._since
+        if span < RATE_LOG_EVERY_S:
+            return None
+        counts = (poses.received["LOCAL_POSITION_NED"], poses.received["ATTITUDE"], sent,
+                  poses.skipped)
+        pos, att, frames, skipped = (b - a for a, b in zip(self._last, counts))
+        self._since, self._last = now, counts
+        return (f"last {span:.0f} s: LOCAL_POSITION_NED {pos / span:.1f}/s, ATTITUDE "
+                f"{att / span:.1f}/s, frames {frames / span:.1f}/s, {skipped} skipped")
 
 
 async def _receive(link: Link, codec: Codec, poses: ReportedPoses,

@@ -26,7 +26,7 @@ from avoidd.sim.camera_task import (
     true_body_pose,
 )
 from avoidd.sim.depth_camera import CameraModel
-from avoidd.sim.external_camera import ReportedPoses, run_external_camera
+from avoidd.sim.external_camera import PoseRateLog, ReportedPoses, run_external_camera
 from avoidd.sim.options import SimOptions
 from avoidd.sim.ports import free_port
 from avoidd.sim.vehicle import SimVehicle
@@ -290,6 +290,27 @@ def test_reported_poses_are_interpolated_at_frame_times() -> None:
     for msg in camera.decode(_pose_messages(autopilot, 500, 0.0, 0.0)):
         poses.observe(msg)
     assert poses.reboots == 1
+
+
+def test_the_rate_log_tells_which_pose_stream_slowed() -> None:
+    """Every 10 s the external camera logs the rates of what it renders from: a camera that
+    waits for both streams shows which of them fell behind."""
+    autopilot, camera = Codec(1, 1), Codec(1, 100)
+    poses = ReportedPoses(fps=15.0)
+    rates = PoseRateLog(0.0)
+    for i in range(100):  # 10 s: positions at 10 Hz, attitudes at 2 Hz
+        mav = autopilot.mav
+        data = autopilot.encode(mav.local_position_ned_encode(100 * i, 0, 0, -2, 0, 0, 0))
+        if i % 5 == 0:
+            data += autopilot.encode(mav.attitude_encode(100 * i, 0, 0, 0, 0, 0, 0))
+        for msg in camera.decode(data):
+            poses.observe(msg)
+        assert rates.due(0.1 * i, poses, 0) is None
+    line = rates.due(10.0, poses, 20)
+    assert line is not None
+    assert "LOCAL_POSITION_NED 10.0/s" in line and "ATTITUDE 2.0/s" in line
+    assert "frames 2.0/s" in line
+    assert rates.due(10.5, poses, 20) is None
 
 
 
