@@ -47,7 +47,7 @@ def map_speed_cap(blind_s: float, free_ahead_m: float, budget_m: float,
     or nothing is blind. NaN inputs cap at the minimum (fail closed)."""
     if budget_m <= 0:
         return math.inf
-    if not (blind_s >= 0 and free_ahead_m >= -math.inf and brake_m_s2 > 0):
+    if not (blind_s >= 0 and not math.isnan(free_ahead_m) and brake_m_s2 > 0):
         return MIN_CAP_M_S
     if blind_s == 0:
         return math.inf
