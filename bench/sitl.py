@@ -32,10 +32,8 @@ import json
 import os
 import shutil
 import signal
-import socket
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
@@ -49,7 +47,7 @@ from avoidd.mavlink.codec import Codec  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mission.wpl import write_wpl  # noqa: E402
 from avoidd.sim.options import SimOptions  # noqa: E402
-from avoidd.sim.processes import Process  # noqa: E402
+from avoidd.sim.processes import Process, UdpPeer  # noqa: E402
 from avoidd.sim.scenario import (  # noqa: E402
     CAMERA_FPS,
     WORLDS,
@@ -155,38 +153,19 @@ class TruthTap:
 
     def __init__(self, truth: SitlTruth) -> None:
         self.truth = truth
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.1)
-        self.port = self.sock.getsockname()[1]
-        self.lock = threading.Lock()
         self._codec = Codec(255, 191)
-        self._running = True
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self._peer = UdpPeer(self._receive, self._poll, timeout_s=0.1)
+        self.port, self.lock = self._peer.port, self._peer.lock
 
-    def _run(self) -> None:
-        peer = None
-        while self._running:
-            try:
-                data, peer = self.sock.recvfrom(65536)
-            except (TimeoutError, BlockingIOError):
-                data = b""
-            except OSError:
-                return
-            now = time.monotonic()
-            with self.lock:
-                for msg in self._codec.decode(data):
-                    self.truth.observe(msg, now)
-                due = self.truth.due_requests(now, self._codec.mav) if peer else []
-            for msg in due:
-                with contextlib.suppress(OSError):
-                    self.sock.sendto(self._codec.encode(msg), peer)
+    def _receive(self, data: bytes, now: float) -> None:
+        for msg in self._codec.decode(data):
+            self.truth.observe(msg, now)
+
+    def _poll(self, now: float) -> list[bytes]:
+        return [self._codec.encode(m) for m in self.truth.due_requests(now, self._codec.mav)]
 
     def close(self) -> None:
-        self._running = False
-        self._thread.join(1.0)
-        self.sock.close()
+        self._peer.close(1.0)
 
 
 @dataclass

@@ -7,11 +7,9 @@ another program.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import tarfile
@@ -26,6 +24,7 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mission.wpl import read_wpl
 from avoidd.sim.gcs import GroundStation
 from avoidd.sim.ports import free_port
+from avoidd.sim.processes import UdpPeer
 
 pytestmark = pytest.mark.realtime
 
@@ -188,27 +187,13 @@ class Pilot:
     """A ground station on its own thread and UDP port, doing what a pilot does."""
 
     def __init__(self, port: int) -> None:
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind(("127.0.0.1", port))
-        self._sock.settimeout(0.05)
-        self._lock = threading.Lock()
         self._gcs = GroundStation(now=time.monotonic())
-        self._running = True
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
+        self._peer = UdpPeer(self._gcs.receive, self._poll, port)
+        self._lock = self._peer.lock
 
-    def _run(self) -> None:
-        peer = None
-        while self._running:
-            with contextlib.suppress(TimeoutError):
-                data, peer = self._sock.recvfrom(65536)
-                with self._lock:
-                    self._gcs.receive(data, time.monotonic())
-            if peer is not None:
-                with self._lock:
-                    out = self._gcs.poll(time.monotonic())
-                if out:
-                    self._sock.sendto(out, peer)
+    def _poll(self, now: float) -> list[bytes]:
+        out = self._gcs.poll(now)
+        return [out] if out else []
 
     def _until(self, done, timeout_s: float, what: str) -> None:
         end = time.monotonic() + timeout_s
@@ -239,9 +224,7 @@ class Pilot:
                     timeout_s, "'avoidd: mission finished'")
 
     def close(self) -> None:
-        self._running = False
-        self._thread.join(2)
-        self._sock.close()
+        self._peer.close()
 
 
 class Output:

@@ -1,13 +1,17 @@
 """Child processes for the tests and benches that wire the daemon, simulators and a ground
 station together as separate programs: their output is read by a thread, so a caller can wait
-for a line without a pipe ever filling up and stalling the child."""
+for a line without a pipe ever filling up and stalling the child; and the UDP peer such a
+test or bench plays itself (a ground station, a tap on MAVProxy's output)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import socket
 import subprocess
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -63,3 +67,46 @@ class Process:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+
+
+class UdpPeer:
+    """A UDP socket on 127.0.0.1 served by a thread: each datagram goes to `receive(data,
+    now)`, and after each datagram or `timeout_s` of none, `poll(now)` gives the datagrams to
+    send back to whoever sent last (it is not asked before anyone has). Both run under
+    `lock`, which the caller takes to read or change what they work on."""
+
+    def __init__(self, receive: Callable[[bytes, float], None],
+                 poll: Callable[[float], list[bytes]], port: int = 0,
+                 timeout_s: float = 0.05) -> None:
+        self._receive, self._poll = receive, poll
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.settimeout(timeout_s)
+        self.port = self.sock.getsockname()[1]
+        self.lock = threading.Lock()
+        self._running = True
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        peer = None
+        while self._running:
+            try:
+                data, peer = self.sock.recvfrom(65536)
+            except (TimeoutError, BlockingIOError):
+                data = b""
+            except OSError:  # closed
+                return
+            now = time.monotonic()
+            with self.lock:
+                if data:
+                    self._receive(data, now)
+                out = self._poll(now) if peer is not None else []
+            for datagram in out:
+                with contextlib.suppress(OSError):
+                    self.sock.sendto(datagram, peer)
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        self._running = False
+        self._thread.join(timeout_s)
+        self.sock.close()
