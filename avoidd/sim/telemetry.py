@@ -1,7 +1,9 @@
 """MAVLink messages built from the flight core's state, as ArduPilot Copter fills them.
 
 Builders return None when ArduPilot would not send the message yet (no EKF origin, no home).
-Positions reported are the *estimate* (truth + GPS noise), as a real autopilot reports.
+Positions reported are the *estimate* (truth + GPS noise), as a real autopilot reports; only
+SIM_STATE, ArduPilot SITL's message for its physics, carries the true state (a bench judges
+flights by it, on SITL and here alike).
 """
 
 from __future__ import annotations
@@ -10,8 +12,10 @@ import math
 from collections.abc import Callable
 
 from avoidd.geo import ned_to_geo
+from avoidd.geometry import rotation_from_euler
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
 from avoidd.mavlink.copter import CopterMode
+from avoidd.sensing.quaternion import quaternion_from_rotation
 from avoidd.sim.autopilot import Autopilot
 from avoidd.sim.mission_store import MissionStore
 from avoidd.sim.msgfactory import FACTORY as _F
@@ -59,6 +63,7 @@ class Telemetry:
             m.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
             m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
             m.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
+            m.MAVLINK_MSG_ID_SIM_STATE: self.sim_state,
         }
 
     @property
@@ -103,6 +108,19 @@ class Telemetry:
             return None  # ArduPilot sends it only once the EKF has an origin
         p, v = self.ap.est_pos, self.ap.est_vel
         return _F.local_position_ned_encode(self._boot_ms(now), p[0], p[1], p[2], v[0], v[1], v[2])
+
+    def sim_state(self, now: float) -> MAVLinkMessage:
+        """The true state, as SITL's SIM_STATE: lat/lon in degrees (and degE7 in the int
+        fields), NED velocity; never streamed unless asked (SET_MESSAGE_INTERVAL)."""
+        af = self.ap.airframe
+        roll, pitch = af.attitude()
+        here = ned_to_geo(self.ap.origin, *af.pos_ned)
+        q = quaternion_from_rotation(rotation_from_euler(roll, pitch, af.yaw_rad))
+        v = af.vel_ned
+        return _F.sim_state_encode(
+            *map(float, q), roll, pitch, af.yaw_rad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            here.lat_deg, here.lon_deg, here.alt_m, 0.0, 0.0, float(v[0]), float(v[1]),
+            float(v[2]), _deg_e7(here.lat_deg), _deg_e7(here.lon_deg))
 
     def global_position_int(self, now: float) -> MAVLinkMessage:
         ap = self.ap

@@ -6,7 +6,9 @@ import math
 
 from sim_testing import World
 
+from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
+from avoidd.sim.options import SimOptions
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 M = mavlink
@@ -119,3 +121,29 @@ def test_timesync_reply() -> None:
     gcs.send(gcs.mav.timesync_encode(5, 42))  # a reply, not a request: no answer
     world.run(0.5)
     assert len(gcs.received("TIMESYNC")) == 1
+
+
+def test_sim_state_is_the_true_state_and_streams_only_when_asked() -> None:
+    """SIM_STATE is SITL's physics, the truth bench/sitl.py judges by: here too it is the
+    airframe's state, not the noisy estimate LOCAL_POSITION_NED reports."""
+    world = World(ekf_ready_s=0.5, position_noise_m=2.0)
+    gcs = world.link()
+    world.flying_guided(gcs, alt_m=5.0)
+    assert gcs.received("SIM_STATE") == []  # SITL streams nothing unasked
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_SIM_STATE,
+                       20_000) == ACCEPTED
+    asked = world.now
+    world.run(2.0)
+    assert math.isclose(_rate_hz(gcs, "SIM_STATE", asked + 0.1, asked + 2.0), 50, rel_tol=0.06)
+    msg = gcs.received("SIM_STATE")[-1]
+    truth = world.vehicle.truth
+    here = ned_to_geo(SimOptions().home, truth.north_m, truth.east_m, truth.down_m)
+    assert (msg.lat_int, msg.lon_int) == (round(here.lat_deg * 1e7), round(here.lon_deg * 1e7))
+    assert math.isclose(msg.lat, here.lat_deg, abs_tol=1e-5)  # a float32 of degrees
+    assert math.isclose(msg.alt, here.alt_m, abs_tol=0.05)
+    assert math.isclose(msg.yaw, truth.yaw_rad, abs_tol=1e-3)
+    w, x, y, z = msg.q1, msg.q2, msg.q3, msg.q4
+    assert math.isclose(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)), msg.yaw,
+                        abs_tol=1e-6)
+    estimate = gcs.received("LOCAL_POSITION_NED")[-1]
+    assert math.dist((estimate.x, estimate.y), (truth.north_m, truth.east_m)) > 0.05
