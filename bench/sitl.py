@@ -4,8 +4,13 @@ suite judges its own flights.
 
 Run: .venv/bin/python bench/sitl.py --arducopter PATH [--defaults FILES] [--quick]
   [--worlds NAMES] [--no-takeover] [--no-kill] [--out DIR]
+     .venv/bin/python bench/sitl.py --autopilot sim [--quick] ...
 PATH defaults to $ARDUCOPTER; FILES (comma-separated SITL defaults files) to
 Tools/autotest/default_params/copter.parm of the tree the binary was built in.
+`--autopilot sim` flies the same rig with `avoidd sim` (no camera of its own) in SITL's
+place, so a flight can be compared on both: every client on its one TCP port, GUID_TIMEOUT
+given on its command line (it has no parameter protocol to set it through), the truth from
+its SIM_STATE as from SITL's; it arms after its --ekf-ready-s (5 s).
 
 Per flight it starts SITL at the world's home (SERIAL0: the ground station, SERIAL1: the
 daemon, SERIAL2: the external camera, all TCP), `avoidd sim camera` rendering the world from
@@ -87,6 +92,21 @@ def sitl_ports(instance: int) -> tuple[int, int, int]:
     """TCP ports of SERIAL0, SERIAL1 and SERIAL2 of SITL instance `instance` (-I)."""
     base = 5760 + 10 * instance
     return base, base + 2, base + 3
+
+
+def sim_argv(port: int, home: GeoPoint) -> list[str]:
+    """`avoidd sim` as the autopilot on `port`: the world's home, GUID_TIMEOUT, no camera of
+    its own (the external camera renders from the pose it reports, as on SITL)."""
+    return [sys.executable, "-m", "avoidd", "sim", "--tcp-port", str(port),
+            "--home", f"{home.lat_deg},{home.lon_deg},{home.alt_m}",
+            "--guid-timeout-s", f"{GUID_TIMEOUT_S:g}"]
+
+
+def autopilot_ports(autopilot: str, instance: int) -> tuple[int, int, int]:
+    """The ground station's, the daemon's and the camera's TCP ports: SITL's three serial
+    ports, or `avoidd sim`'s one port, which serves many clients."""
+    ports = sitl_ports(instance)
+    return ports if autopilot == "sitl" else (ports[0],) * 3
 
 
 def default_defaults(arducopter: Path) -> Path:
@@ -209,11 +229,12 @@ def _landed_disarmed(t: SitlTruth) -> bool:
 
 
 @contextlib.contextmanager
-def rig(arducopter: Path, defaults: str, world_file: Path, home: GeoPoint,
+def rig(args: argparse.Namespace, world_file: Path, home: GeoPoint,
         work: Path) -> Iterator[Rig]:
-    """SITL, the camera, the daemon and MAVProxy for one flight; all stopped on leaving."""
+    """The autopilot (SITL or `avoidd sim`), the camera, the daemon and MAVProxy for one
+    flight; all stopped on leaving."""
     instance = free_instance()
-    gcs_port, daemon_port, camera_port = sitl_ports(instance)
+    gcs_port, daemon_port, camera_port = autopilot_ports(args.autopilot, instance)
     sock_dir = tempfile.mkdtemp(prefix="avoidd-sitl-")  # short: a socket path is <108 bytes
     sock = os.path.join(sock_dir, "camera.sock")
     config = work / "config.yaml"
@@ -223,12 +244,16 @@ def rig(arducopter: Path, defaults: str, world_file: Path, home: GeoPoint,
     tap = TruthTap(truth)
     procs: list[Process] = []
     try:
-        procs.append(Process("sitl", sitl_argv(arducopter, defaults, instance, home), cwd=work,
-                             log=work / "sitl.log"))
+        if args.autopilot == "sitl":
+            argv = sitl_argv(args.arducopter, args.defaults, instance, home)
+        else:
+            argv = sim_argv(gcs_port, home)
+        procs.append(Process(args.autopilot, argv, cwd=work, env=env,
+                             log=work / f"{args.autopilot}.log"))
         end = time.monotonic() + 30
         while not _listening(gcs_port):
             if time.monotonic() > end or procs[0].proc.poll() is not None:
-                raise FlightFailed(f"SITL never listened on {gcs_port}: "
+                raise FlightFailed(f"{args.autopilot} never listened on {gcs_port}: "
                                    + " | ".join(procs[0].lines[-5:]))
             time.sleep(0.1)
         gcs = Process("mavproxy", [MAVPROXY, f"--master=tcp:127.0.0.1:{gcs_port}",
@@ -250,12 +275,14 @@ def rig(arducopter: Path, defaults: str, world_file: Path, home: GeoPoint,
         shutil.rmtree(sock_dir, ignore_errors=True)
 
 
-def start_mission(r: Rig, mission: Path) -> None:
-    """As a pilot at MAVProxy does: GUID_TIMEOUT set, the mission uploaded (and avoidd
-    saying it loaded it), GUIDED, then arm until SITL says armed."""
+def start_mission(r: Rig, mission: Path, set_guid_timeout: bool = True) -> None:
+    """As a pilot at MAVProxy does: GUID_TIMEOUT set (unless the autopilot was started
+    with it), the mission uploaded (and avoidd saying it loaded it), GUIDED, then arm until
+    the autopilot says armed."""
     r.gcs.wait_for("online system 1", 60)
-    r.gcs.wait_for("Received", 120)  # MAVProxy sets only a parameter it has downloaded
-    _set_parameter(r.gcs, "GUID_TIMEOUT", GUID_TIMEOUT_S)
+    if set_guid_timeout:
+        r.gcs.wait_for("Received", 120)  # MAVProxy sets only a parameter it has downloaded
+        _set_parameter(r.gcs, "GUID_TIMEOUT", GUID_TIMEOUT_S)
     r.gcs.send(f"wp load {mission}")
     r.gcs.wait_for("Sent all", 60)
     r.wait(lambda t: t.said("avoidd: mission loaded"), 60, "'avoidd: mission loaded'")
@@ -358,9 +385,9 @@ def fly(world: str, kind: str, args: argparse.Namespace) -> SitlRun:
     track: list = []
     killed = None
     try:
-        with rig(args.arducopter, args.defaults, world_file, spec.home, work) as r:
+        with rig(args, world_file, spec.home, work) as r:
             try:
-                start_mission(r, mission)
+                start_mission(r, mission, set_guid_timeout=args.autopilot == "sitl")
                 if kind == "takeover":
                     result.takeover_stop_s = _take_over(r)
                 if kind == "kill9":
@@ -401,9 +428,12 @@ def flights(args: argparse.Namespace) -> list[tuple[str, str]]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked; exits with a one-line error as argparse does."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--autopilot", choices=("sitl", "sim"), default="sitl",
+                        help="ArduPilot SITL (default) or avoidd's own simulator")
     parser.add_argument("--arducopter", type=Path, default=os.environ.get("ARDUCOPTER"),
                         help="the SITL binary (default: $ARDUCOPTER)")
     parser.add_argument("--defaults", default=None,
@@ -420,17 +450,25 @@ def main(argv: list[str] | None = None) -> int:
                         help="m/s the vehicle flies at when the daemon is killed")
     parser.add_argument("--timeout-s", type=float, default=240.0,
                         help="seconds from arming for the daemon to finish the mission")
-    parser.add_argument("--out", type=Path, default=Path("out/sitl"))
+    parser.add_argument("--out", type=Path, default=None,
+                        help="logs per flight (default: out/sitl, out/sitl-sim)")
     args = parser.parse_args(argv)
-    if args.arducopter is None:
-        parser.error("--arducopter: required (or set $ARDUCOPTER)")
-    args.arducopter = Path(args.arducopter)
-    if not os.access(args.arducopter, os.X_OK):
-        parser.error(f"--arducopter: {args.arducopter} is not an executable")
-    args.defaults = args.defaults or str(default_defaults(args.arducopter))
-    if MAVPROXY is None:
-        parser.error("MAVProxy (mavproxy.py) is not installed")
+    args.out = args.out or Path("out/sitl" if args.autopilot == "sitl" else "out/sitl-sim")
+    if args.autopilot == "sitl":
+        if args.arducopter is None:
+            parser.error("--arducopter: required (or set $ARDUCOPTER)")
+        args.arducopter = Path(args.arducopter)
+        if not os.access(args.arducopter, os.X_OK):
+            parser.error(f"--arducopter: {args.arducopter} is not an executable")
+        args.defaults = args.defaults or str(default_defaults(args.arducopter))
     args.worlds = [w for w in args.worlds.split(",") if w]
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if MAVPROXY is None:
+        sys.exit("bench/sitl.py: MAVProxy (mavproxy.py) is not installed")
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # so every child is stopped too
     runs = []
     started = time.monotonic()

@@ -3,6 +3,7 @@ make SITL send it, the takeover and kill figures, the summary, and the command l
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from argparse import Namespace
@@ -18,6 +19,7 @@ from avoidd.geo import GeoPoint, ned_to_geo  # noqa: E402
 from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.sim.assessment import Clearance  # noqa: E402
+from avoidd.sim.cli import add_arguments, parse_config  # noqa: E402
 from avoidd.sim.scenario import CAMERA_FPS, TrackVerdict  # noqa: E402
 from avoidd.sim.track import TrackSample  # noqa: E402
 from bench import sitl  # noqa: E402
@@ -180,6 +182,30 @@ def test_ports_command_line_and_daemon_config():
     binary = Path("/src/ardupilot/build/sitl/bin/arducopter")
     assert sitl.default_defaults(binary) == \
         Path("/src/ardupilot/Tools/autotest/default_params/copter.parm")
+
+
+def test_the_same_rig_on_avoidd_sim_needs_no_sitl_binary_and_puts_every_client_on_one_port(
+        monkeypatch):
+    monkeypatch.delenv("ARDUCOPTER", raising=False)
+    with pytest.raises(SystemExit):
+        sitl.parse_args(["--quick"])  # SITL needs its binary
+    args = sitl.parse_args(["--autopilot", "sim", "--quick"])
+    assert (args.autopilot, args.out) == ("sim", Path("out/sitl-sim"))
+    assert sitl.flights(args) == [("dense_field", "mission"), ("dense_field", "takeover")]
+    assert sitl.autopilot_ports("sim", 2) == (5780, 5780, 5780)
+    assert sitl.autopilot_ports("sitl", 2) == sitl.sitl_ports(2)
+    argv = sitl.sim_argv(5780, HOME)
+    assert argv[argv.index("sim") - 1:argv.index("sim") + 1] == ["avoidd", "sim"]
+    assert argv[argv.index("--tcp-port") + 1] == "5780"
+    assert argv[argv.index("--home") + 1] == "45.0628,7.659,240.0"
+    # The pilot cannot set GUID_TIMEOUT on it (no parameter protocol): it starts with it.
+    assert float(argv[argv.index("--guid-timeout-s") + 1]) == sitl.GUID_TIMEOUT_S
+    assert "--world" not in argv  # the external camera is the one the daemon reads
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)  # the simulator takes these options, and these values
+    config = parse_config(parser.parse_args(argv[argv.index("sim") + 1:]))
+    assert (config.tcp_port, config.options.home, config.camera) == (5780, HOME, None)
+    assert config.options.guid_timeout_s == sitl.GUID_TIMEOUT_S
 
 
 def test_quick_is_dense_field_and_the_takeover_and_the_full_set_ends_with_the_kill():
