@@ -81,6 +81,7 @@ class Companion:
                                           self.session, observer)
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
         self._next_tick_s = now
+        self._news_left = False  # planning news the last tick did not collect
         self.last_tick_s: float | None = None
         self.poses = poses
         self._last_pose_ms: int | None = None
@@ -136,12 +137,21 @@ class Companion:
 
     def poll(self, now: float) -> bytes:
         """Run the setpoint loop when due, or at once when planning has news (a new path
-        must not wait for the next tick), and return the bytes to send."""
-        if now >= self._next_tick_s or self.planning.ready(now):
-            self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
+        must not wait for the next tick), and return the bytes to send. The next tick is
+        never more than a period away: the daemon's tick loop sleeps until `next_deadline`
+        and feeds the health check perception's news when it wakes."""
+        due = now >= self._next_tick_s
+        if due or (not self._news_left and self.planning.ready(now)):
+            if due:
+                self._next_tick_s = max(self._next_tick_s + self.setpoint_period_s, now)
+            else:  # early: the next one a period after it, however many came early
+                self._next_tick_s = now + self.setpoint_period_s
             self.last_tick_s = now
             self.sequencer.flight.link_rtt_s = self.session.timesync.rtt_s
             self._act(self._assess(now), now)
+            # News this tick left waiting is not collected by ticking again (the sequencer
+            # polls planning only while flying a leg): it waits for the next due tick.
+            self._news_left = self.planning.ready(now)
         out = self.session.poll(now)
         self._handle_events(now)
         return out

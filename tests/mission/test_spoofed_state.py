@@ -60,10 +60,12 @@ def test_a_real_disarm_in_flight_is_believed_once_it_persists():
 def test_mode_flapping_pauses_once_and_resumes_once():
     f = _past_item_2()
     h = f.harness
-    for i in range(30):  # 1.5 s of LOITER and GUIDED alternating, every 50 ms
+    # 2.1 s of LOITER and GUIDED alternating, every 70 ms: out of step with the 20 Hz
+    # ticks, so some flaps are not overwritten by the vehicle's own HEARTBEAT before a tick
+    for i in range(30):
         mode = CopterMode.LOITER if i % 2 == 0 else CopterMode.GUIDED
         f.companion.receive(heartbeat(SPOOF, mode, armed=True), h.now)
-        h.run_for(0.05)
+        h.run_for(0.07)
     f.fly_to_end()
     texts = f.texts()
     assert sum(t.startswith("avoidd: paused by pilot") for t in texts) <= 2, texts
