@@ -197,7 +197,7 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
                 link.send(codec.encode(msg))
             due = poses.due_frame()
             publisher.stats.skipped = poses.skipped
-            line = rates.due(now, poses, publisher.stats.frames)
+            line = rates.due(now, poses, publisher.stats.frames, server.dropped)
             if line:
                 log.info("external camera: %s", line)
             if due is not None and publisher.has_clients:
@@ -216,22 +216,26 @@ async def run_external_camera(link_url: str, world: World, model: CameraModel, m
 class PoseRateLog:
     """Every `RATE_LOG_EVERY_S`, how many pose reports came and frames went out: a camera
     that renders only once both streams have passed a frame's time shows here when one of
-    them slows down."""
+    them slows down. Frames are those published; the copies a slow client did not get
+    (CameraServer's backlog limit) are counted beside them, so a client that reads too
+    slowly is told apart from a camera that renders too few."""
 
     def __init__(self, now: float) -> None:
         self._since = now
-        self._last: tuple[int, int, int, int] = (0, 0, 0, 0)
+        self._last: tuple[int, ...] = (0, 0, 0, 0, 0)
 
-    def due(self, now: float, poses: ReportedPoses, sent: int) -> str | None:
+    def due(self, now: float, poses: ReportedPoses, published: int,
+            dropped: int = 0) -> str | None:
         span = now - self._since
         if span < RATE_LOG_EVERY_S:
             return None
-        counts = (poses.received["LOCAL_POSITION_NED"], poses.received["ATTITUDE"], sent,
-                  poses.skipped)
-        pos, att, frames, skipped = (b - a for a, b in zip(self._last, counts))
+        counts = (poses.received["LOCAL_POSITION_NED"], poses.received["ATTITUDE"],
+                  published, poses.skipped, dropped)
+        pos, att, frames, skipped, lost = (b - a for a, b in zip(self._last, counts))
         self._since, self._last = now, counts
         return (f"last {span:.0f} s: LOCAL_POSITION_NED {pos / span:.1f}/s, ATTITUDE "
-                f"{att / span:.1f}/s, frames {frames / span:.1f}/s, {skipped} skipped")
+                f"{att / span:.1f}/s, frames {frames / span:.1f}/s, {skipped} skipped, "
+                f"{lost} not sent to slow clients")
 
 
 async def _receive(link: Link, codec: Codec, poses: ReportedPoses,

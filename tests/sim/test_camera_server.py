@@ -306,11 +306,13 @@ def test_the_rate_log_tells_which_pose_stream_slowed() -> None:
         for msg in camera.decode(data):
             poses.observe(msg)
         assert rates.due(0.1 * i, poses, 0) is None
-    line = rates.due(10.0, poses, 20)
+    line = rates.due(10.0, poses, 20, 3)
     assert line is not None
     assert "LOCAL_POSITION_NED 10.0/s" in line and "ATTITUDE 2.0/s" in line
     assert "frames 2.0/s" in line
-    assert rates.due(10.5, poses, 20) is None
+    assert "3 not sent to slow clients" in line  # published is not received
+    assert rates.due(10.5, poses, 20, 3) is None
+    assert "0 not sent" in rates.due(20.0, poses, 40, 3)  # counts since the last line
 
 
 
