@@ -165,3 +165,42 @@ def test_a_car_discovered_under_rays_that_passed_over_its_roof_is_not_moving():
         car = _box((7.0, 0.0, -1.5), (far, 2.5, 0.0))
         tracker.update(car, np.ones(len(car), int), t, over_roof, np.ones(len(over_roof), int))
         assert not tracker.movers, t
+
+
+def _walk_with_trail(t: float, path, frames_hz: float = 15.0, hit: float = 0.85,
+                     miss: float = 0.2, top: float = 3.5) -> tuple[np.ndarray, np.ndarray]:
+    """A person walking `path(t) -> (north, east)` as the map holds them: the voxels of
+    every frame's box, each hit while the person covered it and then missed once a frame
+    (rays crossing where they were) until its log-odds fall below zero: a trail of about a
+    second, as far from the camera, where noise makes some rays end early. Voxels (N, 3)
+    and log-odds (N,)."""
+    last_hit: dict[tuple, float] = {}
+    for k in range(int(t * frames_hz) + 1):
+        tf = k / frames_hz
+        n, e = path(tf)
+        for v in _box((n - 0.25, e - 0.25, -1.8), (n + 0.25, e + 0.25, 0.0)).tolist():
+            last_hit[tuple(v)] = tf
+    voxels, values = [], []
+    for v, th in last_hit.items():
+        value = min(top, hit * 5) - miss * (t - th) * frames_hz
+        if value >= 0.0:
+            voxels.append(v)
+            values.append(top if th >= t - 1e-9 else value)
+    return np.array(voxels), np.array(values)
+
+
+def test_a_walker_turning_back_over_its_own_trail_is_followed_at_once():
+    """A person walks north, turns and walks back south through the voxels they left
+    occupied, which rays are clearing: given the log-odds, the trail is not the person, so
+    the track follows the turn while they are still inside their own trail's box."""
+    def path(t: float) -> tuple[float, float]:
+        return (6.0 + 1.5 * min(t, 1.0) - 1.5 * max(0.0, t - 1.0), 1.0)
+
+    tracker = MoverTracker(RES)
+    south_at = None
+    for t in np.arange(0.0, 1.8, DT):
+        voxels, values = _walk_with_trail(t, path)
+        tracker.update(voxels, np.ones(len(voxels), int), t, log_odds=values)
+        if south_at is None and tracker.movers and tracker.movers[0].velocity_m_s[0] < -1.0:
+            south_at = t
+    assert south_at is not None and south_at - 1.0 <= 0.65, south_at
