@@ -250,7 +250,7 @@ def _restart_daemon(ctx: Context) -> None:
 
 def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
     """As make_flight wires it: perception's health inputs and backstop to the daemon."""
-    companion.on_perception(onboard.frame_t_s, onboard.freeze.frozen_since_s, onboard.map_t_s)
+    companion.on_perception(onboard.frame_t_s, onboard.frozen_since_s, onboard.map_t_s)
     sectors = onboard.poll_sectors()
     if sectors is not None:
         companion.on_obstacle_sectors(sectors)

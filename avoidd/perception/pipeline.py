@@ -129,9 +129,13 @@ class PendingFrames:
         self.max_wait_s = max_wait_s
         self.frames: deque[DepthFrame] = deque()
 
+    def hold(self, frame: DepthFrame) -> None:
+        """Queue `frame` without mapping anything yet; the next `offer` places it."""
+        self.frames.append(frame)
+
     def offer(self, frame: DepthFrame | None, now: float) -> None:
         if frame is not None:
-            self.frames.append(frame)
+            self.hold(frame)
         newest = self.pipeline.poses.newest_s
         caught_up: DepthFrame | None = None
         while self.frames:

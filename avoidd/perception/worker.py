@@ -1,25 +1,26 @@
 """The perception process: camera -> filters -> OctoMap, beside the MAVLink process.
 
-OctoMap's insert and OMPL's solve hold the GIL, so perception gets its own process: the
-MAVLink loop never waits for a frame. Poses come in through the shared-memory PoseRing; map
-snapshots and statistics go out through a small queue, newest first and dropped when the
-reader is slow, never queued without bound. The backstop's OBSTACLE_DISTANCE sectors go out
-through a second one, per frame at `backstop.rate_hz`, before the frame is mapped, so neither
-the map's rate nor its insert time holds them up. With `record_dir` (`avoidd record`), every
-frame read is also written there, the frame half of the recording.
+The rules (what is mapped when, how often a report goes out, the backstop's rate, a frozen
+camera) are PerceptionCore's (avoidd.perception.core), which the in-memory simulator drives
+too; this module is the I/O around it. OctoMap's insert and OMPL's solve hold the GIL, so
+perception gets its own process: the MAVLink loop never waits for a frame. Poses come in
+through the shared-memory PoseRing; map snapshots and statistics go out through a small
+queue, newest first and dropped when the reader is slow, never queued without bound. The
+backstop's OBSTACLE_DISTANCE sectors go out through a second one as each frame comes,
+before it is mapped. With `record_dir` (`avoidd record`), every frame read is also written
+there, the frame half of the recording.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
 import logging
 import math
 import multiprocessing as mp
 import os
 import queue
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import cv2
@@ -28,67 +29,37 @@ from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.log_setup import setup_logging
-from avoidd.mapping.snapshot import MapExport, MapSnapshot
-from avoidd.perception.backstop import ObstacleSectors, sector_stream
-from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
+from avoidd.perception.backstop import ObstacleSectors
+from avoidd.perception.core import PerceptionCore, PerceptionReport
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.sources import make_source
-from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.recording import FrameWriter, RecordingError
-from avoidd.settings_from_config import (
-    filter_settings,
-    map_report_rate_hz,
-    map_settings,
-    mount,
-)
+
+__all__ = ["PerceptionProcess", "PerceptionReport", "worker_main"]
 
 log = logging.getLogger(__name__)
 
 _READ_TIMEOUT_S = 0.05
 
 
-@dataclass(frozen=True)
-class PerceptionReport:
-    """What the worker tells the daemon, `snapshot_rate_hz` times a second. The map goes as
-    a cheap export; `snapshot` converts it (15-35 ms): call it where that may block."""
-
-    t_s: float
-    stats: dict
-    source: dict
-    map: MapExport
-    sectors: ObstacleSectors | None = None  # the newest, for logs; send poll_sectors()'s
-    frame_t_s: float | None = None  # the newest frame's arrival (health: camera lost)
-    frozen_since_s: float | None = None  # frames repeat unchanged since (health: frozen)
-
-    @functools.cached_property
-    def snapshot(self) -> MapSnapshot:
-        return self.map.snapshot()
-
-
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
                 log_level: str = "INFO", record_dir: Path | None = None,
                 sectors: mp.Queue | None = None, camera=None) -> None:
-    """The worker's loop. `camera` (two shared doubles, NaN for none) gets each frame's
-    arrival and since when frames repeat, for the daemon's health check to read at once:
-    through the reports they would arrive a report period late."""
+    """The worker's loop around PerceptionCore: read a frame, feed the core, push what comes
+    out. `camera` (two shared doubles, NaN for none) gets each frame's arrival and since
+    when frames repeat, for the daemon's health check to read at once: through the reports
+    they would arrive a report period late."""
     die_with_parent()
     setup_logging(log_level, "perception")
     # One core's worth of work: OpenCV's and OpenBLAS's thread pools only fight the MAVLink
     # process for the other core (OpenBLAS is limited through the environment at spawn).
     cv2.setNumThreads(1)
-    pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
-                                  mount(config.camera), config.perception.pose_tolerance_s)
+    core = PerceptionCore.from_config(config, backstop=sectors is not None)
     source = make_source(config, ring, clock)
     if source is not None:
         source.open()
-    period = 1.0 / map_report_rate_hz(config)
-    next_report = clock.now()
-    pending = PendingFrames(pipeline, config.perception.pose_wait_s)
-    backstop = sector_stream(config, pipeline.mount) if sectors is not None else None
     recorder = _open_recorder(record_dir) if source is not None else None
-    freeze = FrameFreezeDetector()
-    frame_t_s: float | None = None
     try:
         parent = os.getppid()
         while not stop.is_set():
@@ -100,25 +71,26 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
                 time.sleep(_READ_TIMEOUT_S)
             # Poses after the (blocking) read: the freshest ones decide whether a frame waits.
             for sample in ring.read_new():
-                pipeline.add_pose(sample)
-            if frame is not None and backstop is not None:
-                _send_sectors(sectors, backstop.offer(frame, pipeline.poses))
-            if frame is not None and recorder is not None:
-                recorder = _record(recorder, frame)
+                core.add_pose(sample)
             now = clock.now()
             if frame is not None:
-                frame_t_s = now
-                freeze.update(frame, now)
+                news = core.add_frame(frame, now)
+                if sectors is not None and news.sectors is not None:
+                    with contextlib.suppress(queue.Full):
+                        sectors.put_nowait(news.sectors)
                 if camera is not None:
-                    since = freeze.frozen_since_s
-                    camera[0].value = now
+                    camera[0].value = news.frame_t_s
+                    since = news.frozen_since_s
                     camera[1].value = math.nan if since is None else since
-            pending.offer(frame, now)
-            if now >= next_report:
-                next_report = max(next_report + period, now)
-                _report(reports, pipeline, source, now,
-                        backstop.latest if backstop is not None else None,
-                        frame_t_s, freeze.frozen_since_s)
+                if recorder is not None:
+                    recorder = _record(recorder, frame)
+            report = core.poll(now)
+            if report is not None:
+                if source is not None:
+                    report = replace(report, source=asdict(source.stats))
+                # The daemon reads only the newest; a full queue means it is behind: drop.
+                with contextlib.suppress(queue.Full):
+                    reports.put_nowait(report)
     finally:
         if source is not None:
             source.close()
@@ -148,30 +120,6 @@ def _record(recorder: FrameWriter, frame: DepthFrame) -> FrameWriter | None:
             recorder.close()
         return None
     return recorder
-
-
-def _send_sectors(sectors: mp.Queue, item: ObstacleSectors | None) -> None:
-    if item is not None:
-        with contextlib.suppress(queue.Full):
-            sectors.put_nowait(item)
-
-
-def _report(reports: mp.Queue, pipeline: PerceptionPipeline, source, now: float,
-            sectors: ObstacleSectors | None = None, frame_t_s: float | None = None,
-            frozen_since_s: float | None = None) -> None:
-    stats: PerceptionStats = pipeline.stats
-    report = PerceptionReport(
-        now,
-        {k: v for k, v in asdict(stats).items() if k != "total_ms"},
-        asdict(source.stats) if source is not None else {},
-        pipeline.map.export(now),
-        sectors,
-        frame_t_s,
-        frozen_since_s,
-    )
-    # The daemon reads only the newest; a full queue means it is behind, so drop this one.
-    with contextlib.suppress(queue.Full):
-        reports.put_nowait(report)
 
 
 class PerceptionProcess:

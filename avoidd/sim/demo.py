@@ -25,7 +25,7 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.transport import Link, make_link
 from avoidd.mission.wpl import WplError, read_wpl
-from avoidd.perception.worker import PerceptionReport
+from avoidd.perception.core import PerceptionReport
 from avoidd.resources import data_path
 from avoidd.settings_from_config import airframe_half_m, mount
 from avoidd.sim.assessment import clearance

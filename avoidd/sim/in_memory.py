@@ -142,7 +142,7 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
 def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
     """What the daemon's perception loop does with each report: health inputs and the
     backstop's sectors to the companion."""
-    companion.on_perception(onboard.frame_t_s, onboard.freeze.frozen_since_s, onboard.map_t_s)
+    companion.on_perception(onboard.frame_t_s, onboard.frozen_since_s, onboard.map_t_s)
     sectors = onboard.poll_sectors()
     if sectors is not None:
         companion.on_obstacle_sectors(sectors)

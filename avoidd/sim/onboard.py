@@ -1,62 +1,51 @@
 """The companion computer's perception, in memory: the simulated D435 renders the world at
-the vehicle's true pose, and the real pipeline maps it with the poses the daemon received
-over MAVLink, on the simulated clock. Map exports go to the planning service as the
-perception process would send them, so in-memory flights avoid obstacles exactly as the
-daemon does, only faster than real time.
+the vehicle's true pose, and PerceptionCore, the rules the perception process runs, maps it
+with the poses the daemon received over MAVLink, on the simulated clock. Its reports go to
+the planning service as the daemon's perception loop hands them on, so in-memory flights
+avoid obstacles as the daemon does, only faster than real time.
+
+The camera's and the CPU's faults are this wrapper's, not the core's: a camera that delivers
+nothing or the same image again, and a worker starved of time (`starve_every`,
+`starve_late_s`), which the fault suite injects (bench/faults.py).
 """
 
 from __future__ import annotations
 
-import time
 from collections import deque
-from dataclasses import dataclass, field
 
 from avoidd.config import Config
 from avoidd.geometry import Pose
-from avoidd.perception.backstop import ObstacleSectors, sector_stream
-from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline
+from avoidd.perception.backstop import ObstacleSectors
+from avoidd.perception.core import PerceptionCore, PerceptionReport
+from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.service import InlinePlanning
-from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame, Intrinsics
-from avoidd.settings_from_config import (
-    filter_settings,
-    map_report_rate_hz,
-    map_settings,
-    mount,
-)
+from avoidd.settings_from_config import mount
 from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
 from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World
 
+_EPS_S = 1e-9  # the simulator's steps add up to times that differ in the last bit
+
 
 class PipelinePoses:
-    """A PoseSink that hands poses straight to the pipeline (no shared memory needed)."""
+    """A PoseSink that hands poses straight to the core (no shared memory needed)."""
 
-    def __init__(self, pipeline: PerceptionPipeline) -> None:
-        self.pipeline = pipeline
+    def __init__(self, core: PerceptionCore) -> None:
+        self.core = core
         self.autopilot_offset_s: float | None = None
 
     def write(self, sample: PoseSample) -> None:
-        self.pipeline.add_pose(sample)
-
-
-@dataclass
-class OnboardStats:
-    frames: int = 0
-    reports: int = 0
-    render_s: float = 0.0
-    perception_s: float = 0.0
-    report_s: float = 0.0
-    leaves: list[int] = field(default_factory=list)
+        self.core.add_pose(sample)
 
 
 class OnboardPerception:
-    """Call `tick(now)` after every simulator step; it renders and maps when frames are due
-    and hands the planner a map export at the configured snapshot rate. The backstop's
-    sectors of each frame due (`backstop.rate_hz`) are `sectors`; `poll_sectors` hands each
-    out once, as PerceptionProcess.poll_sectors does, for the MAVLink side to send."""
+    """Call `tick(now)` after every simulator step, as the worker goes round its loop: it
+    renders a frame when one is due, feeds it to the core and polls the core, handing each
+    report's map to the planner. The backstop's newest sectors are `sectors`; `poll_sectors`
+    hands each out once, as PerceptionProcess.poll_sectors does, for the MAVLink side."""
 
     def __init__(self, config: Config, world: World, vehicle: SimVehicle,
                  planning: InlinePlanning, camera_fps: float = 15.0, seed: int = 0) -> None:
@@ -70,61 +59,62 @@ class OnboardPerception:
         self.vehicle = vehicle
         self.planning = planning
         self.mount: Pose = mount(cam)
-        self.pipeline = PerceptionPipeline(filter_settings(config), map_settings(config),
-                                           self.mount, config.perception.pose_tolerance_s)
-        self.poses = PipelinePoses(self.pipeline)
-        self.pending = PendingFrames(self.pipeline, config.perception.pose_wait_s)
-        self.backstop = sector_stream(config, self.mount)
+        self.core = PerceptionCore.from_config(config)
+        self.poses = PipelinePoses(self.core)
         self.sectors: ObstacleSectors | None = None
         self._polled: ObstacleSectors | None = None
         self.rng = self.model.rng()
         self.frame_period_s = 1.0 / camera_fps
-        self.report_period_s = 1.0 / map_report_rate_hz(config)
         self._next_frame_s = 0.0
-        self._next_report_s = 0.0
         self._seq = 0
-        self.stats = OnboardStats()
-        # Camera faults, for tests and the fault suite: "drop" delivers no frames, "freeze"
-        # delivers the last one again and again, as a hung driver does.
+        self.frames = 0  # rendered and fed to the core
+        # Camera faults: "drop" delivers no frames, "freeze" delivers the last one again
+        # and again, as a hung driver does.
         self.fault: str | None = None
-        self.freeze = FrameFreezeDetector()
-        self.frame_t_s: float | None = None  # the newest frame's arrival
-        self.map_t_s: float | None = None  # the newest map handed to planning
         self._last_depth = None
-        # A CPU starved of time, for the fault suite: only every `starve_every`-th frame due
-        # is read (the worker is busy when the others come), each is mapped `starve_late_s`
-        # after it was read (its processing, stretched), and a map goes out only once a
-        # frame read since the last one is mapped, as a worker whose every loop takes that
-        # long reports.
+        # A CPU starved of time: only every `starve_every`-th frame due is read (the worker
+        # is busy when the others come), and the worker goes round its loop (maps, reports)
+        # only `starve_late_s` after each read, as one whose every loop takes that long.
         self.starve_every = 1
         self.starve_late_s = 0.0
         self._due_frames = 0
-        self._late: deque[tuple[float, DepthFrame]] = deque()
-        self._mapped_since_report = False
+        self._busy_until: deque[float] = deque()  # each read frame's loop ends then
+
+    @property
+    def pipeline(self) -> PerceptionPipeline:
+        return self.core.pipeline
+
+    @property
+    def frame_t_s(self) -> float | None:
+        """The newest frame's arrival."""
+        return self.core.frame_t_s
+
+    @property
+    def frozen_since_s(self) -> float | None:
+        return self.core.frozen_since_s
+
+    @property
+    def map_t_s(self) -> float | None:
+        """The newest map handed to planning."""
+        return self.core.map_t_s
 
     def tick(self, now: float) -> None:
-        while self._late and self._late[0][0] <= now + 1e-9:
-            self.pending.offer(self._late.popleft()[1], now)
-            self._mapped_since_report = True
-        self.pending.offer(None, now)
-        if now + 1e-9 >= self._next_frame_s:
+        if now + _EPS_S >= self._next_frame_s:
             self._next_frame_s = now + self.frame_period_s
             self._due_frames += 1
             if self._due_frames % self.starve_every == 0:
-                self._frame(now)
-        starved = self.starve_every > 1 or self.starve_late_s > 0.0
-        if now + 1e-9 >= self._next_report_s and self.pipeline.stats.inserted and \
-                (self._mapped_since_report or not starved):
-            self._mapped_since_report = False
-            self._next_report_s = now + self.report_period_s
-            started = time.perf_counter()
-            export = self.pipeline.map.export(now)
-            self.stats.report_s += time.perf_counter() - started
-            self.stats.reports += 1
-            self.stats.leaves.append(export.num_leaves)
-            self.planning.expect_map(self._next_report_s)
-            self.planning.submit_map(export, now)
-            self.map_t_s = now
+                self._read(now)
+        if not self.starved:
+            self._hand_on(self.core.poll(now), now)
+            return
+        if self._busy_until and self._busy_until[0] <= now + _EPS_S:
+            while self._busy_until and self._busy_until[0] <= now + _EPS_S:
+                self._busy_until.popleft()
+            self._hand_on(self.core.poll(now), now)
+
+    @property
+    def starved(self) -> bool:
+        return self.starve_every > 1 or self.starve_late_s > 0.0
 
     def poll_sectors(self) -> ObstacleSectors | None:
         """The newest sectors if not handed out yet, else None."""
@@ -133,10 +123,18 @@ class OnboardPerception:
         self._polled = self.sectors
         return self.sectors
 
-    def _frame(self, now: float) -> None:
+    def _hand_on(self, report: PerceptionReport | None, now: float) -> None:
+        """What the daemon's perception loop does with a report: the map to the planner."""
+        if report is None:
+            return
+        next_s = self.core.next_report_s
+        if next_s is not None:
+            self.planning.expect_map(next_s)
+        self.planning.submit_map(report.map, now)
+
+    def _read(self, now: float) -> None:
         if self.fault == "drop":
             return
-        started = time.perf_counter()
         if self.fault == "freeze" and self._last_depth is not None:
             depth = self._last_depth
         else:
@@ -144,18 +142,10 @@ class OnboardPerception:
             depth = render(self.model, self.world, self.vehicle.truth.t_s,
                            body.compose(self.mount), self.rng)
         self._last_depth = depth
-        rendered = time.perf_counter()
         self._seq += 1
         frame = DepthFrame.checked(depth, self.intrinsics, now, self._seq)
-        self.frame_t_s = now
-        self.freeze.update(frame, now)
-        if self.backstop is not None:
-            self.sectors = self.backstop.offer(frame, self.pipeline.poses) or self.sectors
-        if self.starve_late_s > 0.0:
-            self._late.append((now + self.starve_late_s, frame))
-        else:
-            self.pending.offer(frame, now)
-            self._mapped_since_report = True
-        self.stats.frames += 1
-        self.stats.render_s += rendered - started
-        self.stats.perception_s += time.perf_counter() - rendered
+        news = self.core.add_frame(frame, now)
+        self.sectors = news.sectors or self.sectors
+        self.frames += 1
+        if self.starved:
+            self._busy_until.append(now + self.starve_late_s)
