@@ -65,7 +65,7 @@ from avoidd.safety.health import Action  # noqa: E402
 from avoidd.settings_from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.sim.assessment import clearance  # noqa: E402
 from avoidd.sim.harness import Pipe  # noqa: E402
-from avoidd.sim.in_memory import Flight, FlightError, make_flight  # noqa: E402
+from avoidd.sim.in_memory import Flight, FlightError, make_flight, wire_perception  # noqa: E402
 from avoidd.sim.onboard import OnboardPerception  # noqa: E402
 from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.route import mission_route  # noqa: E402
@@ -236,8 +236,7 @@ def _restart_daemon(ctx: Context) -> None:
                               now=h.now)
     onboard = OnboardPerception(ctx.config, f.world, f.sim, planning, CAMERA_FPS, ctx.seed + 1)
     companion = Companion(ctx.config, h.now, onboard.poses, planning, observer=f.log)
-    h.add_ticker(onboard.tick)
-    h.add_ticker(lambda now: _report_perception(onboard, companion))
+    wire_perception(h, onboard, companion)
     h.attach(companion)
     f.companion, f.onboard = companion, onboard
     ctx.companions.append(companion)
@@ -246,14 +245,6 @@ def _restart_daemon(ctx: Context) -> None:
     f.gcs.set_mode(CopterMode.LOITER, h.now)
     h.run_for(1.0)
     f.gcs.set_mode(CopterMode.GUIDED, h.now)
-
-
-def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
-    """As make_flight wires it: perception's health inputs and backstop to the daemon."""
-    companion.on_perception(onboard.frame_t_s, onboard.frozen_since_s, onboard.map_t_s)
-    sectors = onboard.poll_sectors()
-    if sectors is not None:
-        companion.on_obstacle_sectors(sectors)
 
 
 def _starve(flight: Flight, every: float = 1, late_s: float = 0.0,

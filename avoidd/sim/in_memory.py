@@ -128,8 +128,7 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
         planning = InlinePlanning(make_replanner(config, meter), simulate_compute=True)
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
         companion = Companion(config, harness.now, onboard.poses, planning, observer=log)
-        harness.add_ticker(onboard.tick)
-        harness.add_ticker(lambda now: _report_perception(onboard, companion))
+        wire_perception(harness, onboard, companion)
     gcs = GroundStation(now=harness.now, signing_key=sim.options.signing_key)
     channel = harness.attach(companion, up=up, down=down)
     harness.attach(gcs)
@@ -139,9 +138,16 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
                   log=log)
 
 
+def wire_perception(harness: Harness, onboard: OnboardPerception,
+                    companion: Companion) -> None:
+    """Run `onboard` on every step, and hand the companion what the daemon hands it from
+    the perception process: the camera's health, the newest map's time and the backstop's
+    sectors, every step (the daemon reads them at each tick of its setpoint loop)."""
+    harness.add_ticker(onboard.tick)
+    harness.add_ticker(lambda now: _report_perception(onboard, companion))
+
+
 def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
-    """What the daemon's perception loop does with each report: health inputs and the
-    backstop's sectors to the companion."""
     companion.on_perception(onboard.frame_t_s, onboard.frozen_since_s, onboard.map_t_s)
     sectors = onboard.poll_sectors()
     if sectors is not None:

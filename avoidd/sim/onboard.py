@@ -105,6 +105,7 @@ class OnboardPerception:
             if self._due_frames % self.starve_every == 0:
                 self._read(now)
         if not self.starved:
+            self._busy_until.clear()
             self._hand_on(self.core.poll(now), now)
             return
         if self._busy_until and self._busy_until[0] <= now + _EPS_S:

@@ -10,10 +10,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import pytest
+
 from avoidd.config import default_config
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.mission_items import MissionItem
+from avoidd.planning.service import InlinePlanning
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
 from avoidd.sim.in_memory import Flight, make_flight
@@ -68,7 +71,8 @@ def _stream_backstop(flight: Flight) -> list[int]:
     return sent
 
 
-def _fly_at_the_wall(tmp_path: Path, target: str = "position_velocity",
+def _fly_at_the_wall(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                     target: str = "position_velocity",
                      **avoid) -> tuple[Flight, list[int]]:
     base = default_config()
     config = scenario_config("smooth", dataclasses.replace(
@@ -76,10 +80,11 @@ def _fly_at_the_wall(tmp_path: Path, target: str = "position_velocity",
         guidance=dataclasses.replace(base.guidance, target=target)))
     options = SimOptions(home=HOME, ekf_ready_s=2.0, avoid_enable=True, avoid_margin_m=MARGIN_M,
                          proximity_filter_hz=0.0, **avoid)
+    # No map reaches the planner, not even perception's first (empty) one: nothing of ours
+    # slows the vehicle for the wall (the speed cap to seen-free space would), so what
+    # stops it, if anything, is the autopilot.
+    monkeypatch.setattr(InlinePlanning, "submit_map", lambda self, export, now: None)
     flight = make_flight(config=config, options=options, world=_world(tmp_path))
-    # No map reaches the planner: nothing of ours slows the vehicle for the wall (the speed
-    # cap to seen-free space would), so what stops it, if anything, is the autopilot.
-    flight.onboard.planning.submit_map = lambda export, now: None
     sent = _stream_backstop(flight)
     flight.upload(_items())
     flight.start()
@@ -87,16 +92,18 @@ def _fly_at_the_wall(tmp_path: Path, target: str = "position_velocity",
     return flight, sent
 
 
-def test_position_targets_fly_through_the_backstop_as_in_ardupilot(tmp_path: Path) -> None:
+def test_position_targets_fly_through_the_backstop_as_in_ardupilot(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # avoidd streams position + velocity targets, which ArduPilot's GUIDED does not limit.
-    flight, sent = _fly_at_the_wall(tmp_path)
+    flight, sent = _fly_at_the_wall(tmp_path, monkeypatch)
     assert len(sent) > 20
     assert clearance(flight.sim.track, flight.world, AIRFRAME).collided
 
 
-def test_limited_targets_stop_short_of_the_wall(tmp_path: Path) -> None:
+def test_limited_targets_stop_short_of_the_wall(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # What the stream does where simple avoidance applies (see avoidd.sim.proximity).
-    flight, sent = _fly_at_the_wall(tmp_path, avoid_position_targets=True)
+    flight, sent = _fly_at_the_wall(tmp_path, monkeypatch, avoid_position_targets=True)
     track = airborne(flight.sim.track)
     furthest = max(s.north_m for s in track)
     assert WALL_N - MARGIN_M - 0.6 < furthest <= WALL_N - MARGIN_M + 0.1
@@ -107,10 +114,11 @@ def test_limited_targets_stop_short_of_the_wall(tmp_path: Path) -> None:
     assert rate_hz >= 9.0  # OBSTACLE_DISTANCE at about 10 Hz from a 15 fps camera
 
 
-def test_velocity_targets_are_stopped_by_the_backstop_in_guided(tmp_path: Path) -> None:
+def test_velocity_targets_are_stopped_by_the_backstop_in_guided(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # guidance.target velocity: the same flight as velocity targets, which ArduPilot's
     # GUIDED does limit, so the backstop stops the vehicle with no avoidance of ours.
-    flight, sent = _fly_at_the_wall(tmp_path, target="velocity")
+    flight, sent = _fly_at_the_wall(tmp_path, monkeypatch, target="velocity")
     assert len(sent) > 20
     assert flight.sim.autopilot.behaviour.submode.value == "velocity"
     seen = clearance(flight.sim.track, flight.world, AIRFRAME)
