@@ -6,7 +6,14 @@ acceleration limit (up and down), arrival at rest at the end, and the seen-free 
 reference can always stop short of space not known to be free, and never goes past it.
 The reference never runs more than `max_lead_m` ahead of the vehicle: if the autopilot lags
 (wind, a slow climb), the reference waits instead of pulling it on, and a stale position
-target is never far from where the vehicle can stop.
+target is never far from where the vehicle can stop. Given the vehicle's velocity, it is never
+faster along the path than the vehicle by more than `speed_excess_m_s` either: if the daemon
+dies, ArduPilot flies its last target on by the feed-forward for GUID_TIMEOUT, and a target
+well ahead of a lagging vehicle (as while speeding up) has it speed up to the feed-forward
+and then overshoot by its stopping distance from there (on SITL: killed at 1.16 m/s, the
+target at 2.0 m/s, the vehicle reached 2.32 m/s and went 3.0 m). A speed cap, not a target
+moved back: on a link with latency the reported position is behind, and a target placed
+from it would be too, which slows the vehicle below the reference for good.
 Each setpoint carries the reference position and its velocity as feed-forward, which is
 what ArduPilot's position controller tracks best (type_mask position + velocity), and a yaw
 turning at a limited rate toward the path a little ahead, so the camera sees where the
@@ -36,13 +43,16 @@ _CORNER_ALONG = 0.6
 
 @dataclass(frozen=True)
 class FollowerLimits:
-    """`corner_cut_m`: how far inside a corner's vertex the rounded reference may pass."""
+    """`corner_cut_m`: how far inside a corner's vertex the rounded reference may pass.
+    `speed_excess_m_s`: how much faster along the path than the vehicle the reference may
+    be (inf: no limit; it speeds up at most `accel_m_s2` per step beyond it)."""
 
     speed_m_s: float
     accel_m_s2: float
     max_lead_m: float = 2.0
     yaw_rate_deg_s: float = 90.0
     corner_cut_m: float = 0.1
+    speed_excess_m_s: float = math.inf
 
 
 def closest_arc_length(points: tuple[NED, ...], p: NED, within_m: float) -> float:
@@ -129,13 +139,20 @@ class PathFollower:
             stop = curve.to_curve(max(0.0, self._free_m - _FREE_MARGIN_M))
         return SpeedProfile(stretches, stop, self._sc, self._v)
 
-    def step(self, vehicle_ned: NED, dt_s: float) -> Setpoint:
-        """Advance the reference by `dt_s` and return the setpoint for it."""
+    def step(self, vehicle_ned: NED, dt_s: float,
+             vehicle_velocity: NED | None = None) -> Setpoint:
+        """Advance the reference by `dt_s` and return the setpoint for it; with
+        `vehicle_velocity` its speed is first held to `speed_excess_m_s` above the vehicle's
+        speed along the path."""
         lim = self.limits
-        ref, _ = self._curve.at(self._sc)
+        ref, tangent = self._curve.at(self._sc)
         if math.dist(ref, vehicle_ned) > lim.max_lead_m:
             self._v = 0.0
         else:
+            if vehicle_velocity is not None:
+                own = sum(t * v for t, v in zip(tangent, vehicle_velocity, strict=True))
+                if math.isfinite(own):
+                    self._v = min(self._v, max(own, 0.0) + lim.speed_excess_m_s)
             self._sc, self._v = self.profile.step(self._sc, self._v, dt_s)
         if self.done:
             self._v = 0.0

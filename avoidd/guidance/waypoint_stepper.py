@@ -52,7 +52,9 @@ class WaypointStepper:
     def set_free_limit(self, s_m: float) -> None:
         """The thesis's method does not slow for unseen space."""
 
-    def step(self, vehicle_ned: NED, dt_s: float) -> Setpoint:
+    def step(self, vehicle_ned: NED, dt_s: float,
+             vehicle_velocity: NED | None = None) -> Setpoint:
+        """The next waypoint once within `accept_m`; the vehicle's velocity is not used."""
         self._here = vehicle_ned
         while not self._done and math.dist(vehicle_ned, self.target) <= self.accept_m:
             if self._i + 1 < len(self._targets):

@@ -136,9 +136,9 @@ class LegFlight:
         self._tell_map_speed(now)
         speed = self._flight_speed(now)
         leg.follower.set_speed(speed)
-        sp = leg.follower.step(here, dt)
-        self.send(sp, now, from_path=True, here=here, speed_m_s=speed)
         velocity = state.position.value.velocity  # type: ignore[union-attr]
+        sp = leg.follower.step(here, dt, velocity)
+        self.send(sp, now, from_path=True, here=here, speed_m_s=speed)
         self.planning.progress(sp.position_ned, here, velocity, now)
         if leg.reached_s is None:
             if leg.final and leg.follower.done and \
@@ -247,7 +247,8 @@ class LegFlight:
             yaw = yaw if yaw is not None and math.isfinite(yaw) else None
             velocity = state.position.value.velocity  # type: ignore[union-attr]
             limits = FollowerLimits(self._flight_speed(now), self.settings.max_accel_m_s2,
-                                    self.settings.max_lead_m, self.settings.yaw_rate_deg_s)
+                                    self.settings.max_lead_m, self.settings.yaw_rate_deg_s,
+                                    speed_excess_m_s=self.settings.speed_excess_m_s)
             leg.follower = make_follower(update.path, self.settings.mode, limits, yaw, velocity,
                                          start_near=start_near,
                                          accept_m=self.settings.thesis_accept_m)

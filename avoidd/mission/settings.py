@@ -18,6 +18,10 @@ class SequencerSettings:
     mode: str = "smooth"  # smooth | thesis
     yaw_rate_deg_s: float = 90.0
     max_lead_m: float = 2.0
+    # The reference is never faster along the path than the vehicle by more than this, so a
+    # dead daemon's last target, flown on for GUID_TIMEOUT, does not speed the vehicle up
+    # (avoidd.guidance.path_follower); inf = no limit.
+    speed_excess_m_s: float = 0.5
     latency_budget_m: float = 0.3  # metres flown per link round trip at most; 0 = no cap
     map_budget_m: float = 1.5  # metres flown blind between maps at most (map_cap); 0 = no cap
     thesis_accept_m: float = 0.15

@@ -74,3 +74,18 @@ def test_without_an_observer_the_leg_flies_the_same() -> None:
         _fly(LegFlight(SequencerSettings(), Planning(answers), port, observer), 5)
         ports.append(port)
     assert ports[0].setpoints == ports[1].setpoints and len(ports[0].setpoints) == 5
+
+
+def test_the_reference_is_held_near_the_vehicles_speed() -> None:
+    # The vehicle reports no speed: the reference crawls at 0.5 m/s above it (plus a step of
+    # acceleration) instead of running off at 2 m/s^2, unless the limit is lifted.
+    path = Path((HERE, GOAL), "straight")
+    top = []
+    for excess in (0.5, float("inf")):
+        port = RecordingPort()
+        answers: list[list[Update]] = [[PathUpdate(1, 1, path, "blocked", 10.0, True, -0.1,
+                                                   0.0)]]
+        _fly(LegFlight(SequencerSettings(speed_excess_m_s=excess), Planning(answers), port,
+                       None), 20)
+        top.append(max(sp.velocity_ned[0] for sp in port.setpoints))
+    assert top[0] == pytest.approx(0.6) and top[1] > 1.5
