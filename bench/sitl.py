@@ -120,11 +120,13 @@ def sitl_argv(arducopter: Path, defaults: str, instance: int, home: GeoPoint) ->
             "-I", str(instance), "--home", f"{home.lat_deg},{home.lon_deg},{home.alt_m},0", "-w"]
 
 
-def daemon_config(link_port: int, camera_socket: str) -> str:
+def daemon_config(link_port: int, camera_socket: str, cruise_m_s: float | None = None) -> str:
     """The daemon's config.yaml: the shipped defaults on SITL's SERIAL1, seeing the camera
-    in the scenario suite's mode (scenario_config: 640x360)."""
+    in the scenario suite's mode (scenario_config: 640x360); `cruise_m_s` overrides the
+    cruise speed."""
     cam = scenario_config("smooth").camera
-    return (f"link:\n  url: tcp:127.0.0.1:{link_port}\n"
+    guidance = "" if cruise_m_s is None else f"guidance:\n  cruise_speed_m_s: {cruise_m_s:g}\n"
+    return (f"link:\n  url: tcp:127.0.0.1:{link_port}\n{guidance}"
             f"camera:\n  source: sim\n  sim_socket: {camera_socket}\n"
             f"  width: {cam.width}\n  height: {cam.height}\n  fx: {cam.fx}\n  fy: {cam.fy}\n"
             f"  cx: {cam.cx}\n  cy: {cam.cy}\n"
@@ -238,7 +240,7 @@ def rig(args: argparse.Namespace, world_file: Path, home: GeoPoint,
     sock_dir = tempfile.mkdtemp(prefix="avoidd-sitl-")  # short: a socket path is <108 bytes
     sock = os.path.join(sock_dir, "camera.sock")
     config = work / "config.yaml"
-    config.write_text(daemon_config(daemon_port, sock))
+    config.write_text(daemon_config(daemon_port, sock, args.cruise_m_s))
     env = {"PYTHONPATH": str(ROOT), "MAVLINK20": "1"}
     truth = SitlTruth(home)
     tap = TruthTap(truth)
@@ -448,6 +450,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--kill-world", default="single_obstacle")
     parser.add_argument("--kill-speed", type=float, default=1.5,
                         help="m/s the vehicle flies at when the daemon is killed")
+    parser.add_argument("--cruise-m-s", type=float, default=None,
+                        help="the daemon's cruise speed (default: config.yaml's, 3 m/s)")
     parser.add_argument("--timeout-s", type=float, default=240.0,
                         help="seconds from arming for the daemon to finish the mission")
     parser.add_argument("--out", type=Path, default=None,
