@@ -86,19 +86,21 @@ class Planning(QueuedPlanning):
 
 def _fly(batches: dict[int, list[Update]], ticks: int,
          settings: SequencerSettings | None = None) -> tuple[RecordingPort, list[float]]:
-    """Fly the leg for `ticks`, the vehicle always at the reference; the speeds asked for."""
+    """Fly the leg for `ticks`, the vehicle always at the reference and at its velocity; the
+    speeds asked for."""
     port = RecordingPort()
     flight = LegFlight(settings or SequencerSettings(), Planning(batches), port)
-    here, speeds = HERE, []
+    here, velocity, speeds = HERE, (0.0, 0.0, 0.0), []
     for k in range(ticks):
         now = k * STEP_S
         state = VehicleState()
-        state.position = Stamped(LocalPosition(int(now * 1000), *here, 0.0, 0.0, 0.0), now)
+        state.position = Stamped(LocalPosition(int(now * 1000), *here, *velocity), now)
         flight.fly_to(GOAL, state, now, STEP_S, 0.0, seq=2)
         sp = port.setpoints[-1]
         if sp.velocity_ned is not None:
             speeds.append(math.hypot(*sp.velocity_ned[:2]))
         here = sp.position_ned or here
+        velocity = sp.velocity_ned or (0.0, 0.0, 0.0)
     return port, speeds
 
 
