@@ -27,6 +27,9 @@ from avoidd.settings_from_config import filter_settings, map_report_rate_hz, map
 
 # Times that are equal on a simulated clock's grid of steps can differ in the last bit.
 _EPS_S = 1e-9
+# The perception process polls on each frame, and this long after the last poll when none
+# comes (its read timeout): waiting frames and reports wait no longer than that.
+IDLE_POLL_S = 0.05
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from avoidd.clock import Clock
 from avoidd.config import Config
 from avoidd.log_setup import setup_logging
 from avoidd.perception.backstop import ObstacleSectors
-from avoidd.perception.core import PerceptionCore, PerceptionReport
+from avoidd.perception.core import IDLE_POLL_S, PerceptionCore, PerceptionReport
 from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.sources import make_source
 from avoidd.sensing.frame import DepthFrame
@@ -39,8 +39,6 @@ from avoidd.sensing.recording import FrameWriter, RecordingError
 __all__ = ["PerceptionProcess", "PerceptionReport", "worker_main"]
 
 log = logging.getLogger(__name__)
-
-_READ_TIMEOUT_S = 0.05
 
 
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
@@ -66,9 +64,9 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
             if os.getppid() != parent:
                 log.warning("the daemon is gone: perception stops")
                 break
-            frame = source.read(_READ_TIMEOUT_S) if source is not None else None
+            frame = source.read(IDLE_POLL_S) if source is not None else None
             if source is None:
-                time.sleep(_READ_TIMEOUT_S)
+                time.sleep(IDLE_POLL_S)
             # Poses after the (blocking) read: the freshest ones decide whether a frame waits.
             for sample in ring.read_new():
                 core.add_pose(sample)

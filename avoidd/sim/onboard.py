@@ -16,7 +16,7 @@ from collections import deque
 from avoidd.config import Config
 from avoidd.geometry import Pose
 from avoidd.perception.backstop import ObstacleSectors
-from avoidd.perception.core import PerceptionCore, PerceptionReport
+from avoidd.perception.core import IDLE_POLL_S, PerceptionCore, PerceptionReport
 from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.service import InlinePlanning
@@ -42,9 +42,10 @@ class PipelinePoses:
 
 
 class OnboardPerception:
-    """Call `tick(now)` after every simulator step, as the worker goes round its loop: it
-    renders a frame when one is due, feeds it to the core and polls the core, handing each
-    report's map to the planner. The backstop's newest sectors are `sectors`; `poll_sectors`
+    """Call `tick(now)` after every simulator step. It renders a frame when one is due and
+    feeds it to the core, and polls the core when the worker's loop would: on each frame,
+    and IDLE_POLL_S after the last poll when none came (its read timing out); each
+    report's map goes to the planner. The backstop's newest sectors are `sectors`; `poll_sectors`
     hands each out once, as PerceptionProcess.poll_sectors does, for the MAVLink side."""
 
     def __init__(self, config: Config, world: World, vehicle: SimVehicle,
@@ -79,6 +80,7 @@ class OnboardPerception:
         self.starve_late_s = 0.0
         self._due_frames = 0
         self._busy_until: deque[float] = deque()  # each read frame's loop ends then
+        self._next_poll_s = 0.0  # the worker's read times out then, if no frame comes
 
     @property
     def pipeline(self) -> PerceptionPipeline:
@@ -99,14 +101,17 @@ class OnboardPerception:
         return self.core.map_t_s
 
     def tick(self, now: float) -> None:
+        read = False
         if now + _EPS_S >= self._next_frame_s:
             self._next_frame_s = now + self.frame_period_s
             self._due_frames += 1
             if self._due_frames % self.starve_every == 0:
-                self._read(now)
+                read = self._read(now)
         if not self.starved:
             self._busy_until.clear()
-            self._hand_on(self.core.poll(now), now)
+            if read or now + _EPS_S >= self._next_poll_s:
+                self._next_poll_s = now + IDLE_POLL_S
+                self._hand_on(self.core.poll(now), now)
             return
         if self._busy_until and self._busy_until[0] <= now + _EPS_S:
             while self._busy_until and self._busy_until[0] <= now + _EPS_S:
@@ -133,9 +138,10 @@ class OnboardPerception:
             self.planning.expect_map(next_s)
         self.planning.submit_map(report.map, now)
 
-    def _read(self, now: float) -> None:
+    def _read(self, now: float) -> bool:
+        """Render and feed a frame; False when the camera delivers none."""
         if self.fault == "drop":
-            return
+            return False
         if self.fault == "freeze" and self._last_depth is not None:
             depth = self._last_depth
         else:
@@ -150,3 +156,4 @@ class OnboardPerception:
         self.frames += 1
         if self.starved:
             self._busy_until.append(now + self.starve_late_s)
+        return True

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from test_avoidance_events import _world
 
+from avoidd.perception.core import IDLE_POLL_S
 from avoidd.sim.in_memory import Flight, make_flight
 
 OBSTACLES = "- {type: box, center_ned: [4.0, 0.0, -1.0], size_m: [1.0, 1.0, 2.0], yaw_deg: 0}"
@@ -37,12 +38,19 @@ def _recorded(tmp_path) -> tuple[Flight, list[float], list[float]]:
 
 def test_maps_go_to_planning_every_report_period_as_from_the_worker(tmp_path):
     """Every period, whether frames could be mapped or not (no pose before the EKF is
-    ready, 2 s in): the report carries the statistics the daemon warns from."""
+    ready, 2 s in): the report carries the statistics the daemon warns from. As in the
+    worker, the core is polled on each frame and after IDLE_POLL_S without one, so a
+    report goes out at the first poll on or after its time on the grid."""
     f, reads, maps = _recorded(tmp_path)
     f.harness.run_for(4.0)
     assert 55 <= len(reads) <= 61  # 15 fps, on the steps of 10 ms
-    assert np.allclose(np.diff(maps), f.onboard.core.report_period_s, atol=1e-6)
+    steps = f.onboard.core.report_period_s * np.arange(len(maps))
+    late = np.asarray(maps) - steps
+    late -= late.min()  # behind the grid of report periods they keep
+    assert np.all(late < IDLE_POLL_S + 1e-6)
     assert 39 <= len(maps) <= 41
+    polled = set(np.round(reads, 6)) | {round(r + IDLE_POLL_S, 6) for r in reads}
+    assert all(round(m, 6) in polled for m in maps)
     stats = f.onboard.pipeline.stats
     assert stats.dropped_no_pose > 10 and stats.inserted > 10
     assert f.onboard.map_t_s == maps[-1]
