@@ -82,6 +82,9 @@ ARM_WITHIN_S = 120.0  # SITL's EKF accepts GPS after about 40 s
 TAKEOVER_WORLD = "dense_field"
 LOITER_HOLD_S = 6.0  # watched in LOITER before GUIDED is selected again
 AFTER_KILL_S = 10.0
+# A 40 m leg north over an empty world: kill -9 flights at cruise (3 and 4 m/s) away from
+# anything (`--kill-world bench/worlds/open_leg.yaml`).
+OPEN_LEG = ROOT / "bench" / "worlds" / "open_leg.yaml"
 
 
 class FlightFailed(RuntimeError):
@@ -120,12 +123,15 @@ def sitl_argv(arducopter: Path, defaults: str, instance: int, home: GeoPoint) ->
             "-I", str(instance), "--home", f"{home.lat_deg},{home.lon_deg},{home.alt_m},0", "-w"]
 
 
-def daemon_config(link_port: int, camera_socket: str, cruise_m_s: float | None = None) -> str:
+def daemon_config(link_port: int, camera_socket: str, cruise_m_s: float | None = None,
+                  map_budget_m: float | None = None) -> str:
     """The daemon's config.yaml: the shipped defaults on SITL's SERIAL1, seeing the camera
-    in the scenario suite's mode (scenario_config: 640x360); `cruise_m_s` overrides the
-    cruise speed."""
+    in the scenario suite's mode (scenario_config: 640x360); `cruise_m_s` and `map_budget_m`
+    override the guidance settings of those names."""
     cam = scenario_config("smooth").camera
-    guidance = "" if cruise_m_s is None else f"guidance:\n  cruise_speed_m_s: {cruise_m_s:g}\n"
+    given = {"cruise_speed_m_s": cruise_m_s, "map_budget_m": map_budget_m}
+    lines = [f"  {k}: {v:g}\n" for k, v in given.items() if v is not None]
+    guidance = "guidance:\n" + "".join(lines) if lines else ""
     return (f"link:\n  url: tcp:127.0.0.1:{link_port}\n{guidance}"
             f"camera:\n  source: sim\n  sim_socket: {camera_socket}\n"
             f"  width: {cam.width}\n  height: {cam.height}\n  fx: {cam.fx}\n  fy: {cam.fy}\n"
@@ -240,7 +246,7 @@ def rig(args: argparse.Namespace, world_file: Path, home: GeoPoint,
     sock_dir = tempfile.mkdtemp(prefix="avoidd-sitl-")  # short: a socket path is <108 bytes
     sock = os.path.join(sock_dir, "camera.sock")
     config = work / "config.yaml"
-    config.write_text(daemon_config(daemon_port, sock, args.cruise_m_s))
+    config.write_text(daemon_config(daemon_port, sock, args.cruise_m_s, args.map_budget_m))
     env = {"PYTHONPATH": str(ROOT), "MAVLINK20": "1"}
     truth = SitlTruth(home)
     tap = TruthTap(truth)
@@ -452,6 +458,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="m/s the vehicle flies at when the daemon is killed")
     parser.add_argument("--cruise-m-s", type=float, default=None,
                         help="the daemon's cruise speed (default: config.yaml's, 3 m/s)")
+    parser.add_argument("--map-budget-m", type=float, default=None,
+                        help="the daemon's guidance.map_budget_m (0: no speed cap on slow "
+                             "maps; for kill -9 flights at cruise on a loaded machine)")
     parser.add_argument("--timeout-s", type=float, default=240.0,
                         help="seconds from arming for the daemon to finish the mission")
     parser.add_argument("--out", type=Path, default=None,

@@ -20,7 +20,7 @@ from avoidd.mavlink.codec import Codec, mavlink  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.sim.assessment import Clearance  # noqa: E402
 from avoidd.sim.cli import add_arguments, parse_config  # noqa: E402
-from avoidd.sim.scenario import CAMERA_FPS, TrackVerdict  # noqa: E402
+from avoidd.sim.scenario import CAMERA_FPS, Scenario, TrackVerdict, scenario_source  # noqa: E402
 from avoidd.sim.track import TrackSample  # noqa: E402
 from bench import sitl  # noqa: E402
 from bench.sitl_judge import (  # noqa: E402
@@ -182,6 +182,20 @@ def test_ports_command_line_and_daemon_config():
     binary = Path("/src/ardupilot/build/sitl/bin/arducopter")
     assert sitl.default_defaults(binary) == \
         Path("/src/ardupilot/Tools/autotest/default_params/copter.parm")
+    default = config_from_mapping(yaml.safe_load(sitl.daemon_config(5782, "/tmp/c.sock")))
+    assert default.guidance == config.guidance
+    fast = config_from_mapping(yaml.safe_load(sitl.daemon_config(5782, "/tmp/c.sock", 4.0, 0.0)))
+    assert (fast.guidance.cruise_speed_m_s, fast.guidance.map_budget_m) == (4.0, 0.0)
+    assert fast.guidance.max_lead_m == default.guidance.max_lead_m
+
+
+def test_the_open_leg_for_kill_flights_is_a_straight_unobstructed_leg():
+    args = sitl.parse_args(["--autopilot", "sim", "--kill-world", str(sitl.OPEN_LEG),
+                            "--cruise-m-s", "4", "--map-budget-m", "0"])
+    assert (args.cruise_m_s, args.map_budget_m) == (4.0, 0.0)
+    spec, items = scenario_source(Scenario(str(sitl.OPEN_LEG), 0))
+    assert not spec.obstacles and not spec.moving
+    assert [it.command for it in items[1:]] == [22, 16, 21]
 
 
 def test_the_same_rig_on_avoidd_sim_needs_no_sitl_binary_and_puts_every_client_on_one_port(
