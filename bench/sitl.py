@@ -382,7 +382,7 @@ def _kill(r: Rig, speed: float) -> tuple[float, int]:
 def fly(world: str, kind: str, args: argparse.Namespace) -> SitlRun:
     """One flight of `world`'s mission on SITL: kind mission, takeover or kill9."""
     spec, items = scenario_source(Scenario(world, 0))
-    world_file = ROOT / "worlds" / f"{world}.yaml" if world in WORLDS else Path(world)
+    world_file = ROOT / "worlds" / f"{world}.yaml" if world in WORLDS else Path(world).resolve()
     work = args.out / f"{Scenario(world, 0).label}_{kind}"
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
