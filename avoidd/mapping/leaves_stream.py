@@ -101,17 +101,16 @@ def stream_leaves(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class Leaves:
-    """The map's leaves: first voxel index, edge in voxels, occupied, and log-odds."""
+    """The map's leaves: first voxel index, edge in voxels, occupied."""
 
     first: np.ndarray
     size: np.ndarray
     occupied: np.ndarray
-    log_odds: np.ndarray | None = None
 
     @classmethod
     def of(cls, data: bytes, occupancy_thres_log: float) -> Leaves:
         first, size, log_odds = stream_leaves(data)
-        return cls(first, size, log_odds >= occupancy_thres_log, log_odds)  # as isNodeOccupied
+        return cls(first, size, log_odds >= occupancy_thres_log)  # as isNodeOccupied
 
     def rasterise(self, k_lo: np.ndarray, k_hi: np.ndarray, only_occupied: bool) -> np.ndarray:
         """Voxels k_lo..k_hi (inclusive) that a leaf covers, as a grid."""

@@ -17,18 +17,16 @@ prediction, receives maps, not frames, and a frame sees a mover only while it is
 camera's 90-degree view; the map keeps what went out of view. Blobs rather than voxels: a
 voxel turns occupied and clears over several frames (log-odds), so its own history says
 little about speed, while a blob's edges move with the obstacle. The leading edge rather
-than the centre: the voxels a mover leaves behind stay occupied until rays have crossed them
-a few times (about 0.6 s at 15 frames a second), so a car's blob first grows forward with a
-trail that stays put, and its centre moves at half its speed. Where the map's log-odds come
-along, voxels no update has hit lately are left out as that trail (_Trail), so a mover
-walking back over its own trail is followed as it turns, not once it leaves it. Per axis the
-edge that moves outward is the leading one; both moving outward is a blob being discovered,
-not moving. A fit over a window rather than update-to-update differences: at 10 maps a
-second a 0.1 m voxel quantises a difference to 1 m/s. Coasting: a mover that walks out of
-the camera's view leaves a blob that no longer changes, which says nothing about where it
-is, so a track whose box stops changing keeps its velocity for `_COAST_S` (with uncertainty
-growing) instead of being read as having stopped; a person who really stopped is treated as
-walking on for that long, which errs on the safe side.
+than the centre: the voxels a mover leaves behind stay occupied until rays have crossed
+them a few times (about 0.6 s at 15 frames a second), so a car's blob first grows forward
+with a trail that stays put, and its centre moves at half its speed. Per axis the edge that
+moves outward is the leading one; both moving outward is a blob being discovered, not
+moving. A fit over a window rather than update-to-update differences: at 10 maps a second
+a 0.1 m voxel quantises a difference to 1 m/s. Coasting: a mover that walks out of the
+camera's view leaves a blob that no longer changes, which says nothing about where it is,
+so a track whose box stops changing keeps its velocity for `_COAST_S` (with uncertainty
+growing) instead of being read as having stopped; a person who really stopped is treated
+as walking on for that long, which errs on the safe side.
 Sans-I/O: the map's occupied leaves and its time in, movers and their swept boxes out.
 """
 
@@ -58,7 +56,6 @@ _GROW_M = 0.2  # uncertainty: the swept box grows by this ...
 _GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
 _GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
 _LEAVES_AT_ONCE = 4096  # free leaves tested against a blob's new cells in one array
-_LIVE_S = 0.25  # an occupied voxel no update hit for this long is a trail
 
 
 @dataclass(frozen=True)
@@ -120,30 +117,21 @@ class MoverTracker:
         self._next_id = 1
         self.movers: list[Mover] = []
         self._free: _FreeCells | None = None  # the last update's seen-free cells
-        self._trail = _Trail()
 
     def update(self, first: np.ndarray, size: np.ndarray, t_s: float,
                free_first: np.ndarray | None = None,
-               free_size: np.ndarray | None = None,
-               log_odds: np.ndarray | None = None) -> list[Mover]:
+               free_size: np.ndarray | None = None) -> list[Mover]:
         """Track the occupied leaves of one map update (first voxel index (M, 3) and edge in
         voxels (M,), octomap's keys less its origin) at map time `t_s`; the movers now.
         With the free leaves too, a box grows only where the last update had seen free
-        space (see _FreeCells); without them every outward growth counts. With the leaves'
-        log-odds (M,), voxels that rays are clearing are a trail, not the obstacle (see
-        _Trail)."""
-        first = np.asarray(first, np.int64).reshape(-1, 3)
-        size = np.asarray(size, np.int64).reshape(-1)
-        voxels, values = self._band_voxels(first, size, log_odds)
-        trail = np.zeros(len(voxels), bool)
-        if values is not None:
-            trail = self._trail.update(voxels, values, t_s)
-        blobs = self._blobs(voxels[~trail])
+        space (see _FreeCells); without them every outward growth counts."""
+        blobs = self._blobs(np.asarray(first, np.int64).reshape(-1, 3),
+                            np.asarray(size, np.int64).reshape(-1))
         self._match(blobs, t_s)
         if free_first is not None and free_size is not None:
             self._free = _FreeCells.of(np.asarray(free_first, np.int64).reshape(-1, 3),
                                        np.asarray(free_size, np.int64).reshape(-1),
-                                       self.resolution_m, voxels[trail])
+                                       self.resolution_m)
         self.movers = [Mover(t.track_id, t.lo, t.hi, np.append(t.velocity_m_s, 0.0),
                              t.t_changed_s)
                        for t in self._tracks if t.is_mover(t_s)]
@@ -154,7 +142,6 @@ class MoverTracker:
         self._tracks.clear()
         self.movers = []
         self._free = None
-        self._trail = _Trail()
 
     def swept_boxes(self, t_s: float) -> list[SweptBox]:
         """Per mover, the boxes (metres) it covers from `t_s` to `horizon_s` ahead, grown by
@@ -176,28 +163,21 @@ class MoverTracker:
                                 (float(m.lo[2] * res), float((m.hi[2] + 1) * res)), v.copy()))
         return out
 
-    def _band_voxels(self, first: np.ndarray, size: np.ndarray, log_odds: np.ndarray | None
-                     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """The voxels (N, 3) of the leaves of edge <= 4 between _MIN_ALT_M and _MAX_ALT_M,
-        and each one's log-odds when given."""
+    def _blobs(self, first: np.ndarray, size: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+        """(centre m (2,), voxel lo (3,), voxel hi (3,), cells (C, 3)) of each small blob
+        of occupied voxels between _MIN_ALT_M and _MAX_ALT_M, found on the ground grid; its
+        cells are the 3-D ones (of _CELL_VOXELS) its voxels are in."""
         res = self.resolution_m
         # NED down: altitude is -(index + 0.5) * res.
         top_alt = -(first[:, 2] * res)
         bottom_alt = -((first[:, 2] + size) * res)
         keep = (top_alt > _MIN_ALT_M) & (bottom_alt < _MAX_ALT_M) & (size <= 4)
-        leaf = np.flatnonzero(keep)
-        voxels, owner = _expand(first[leaf], size[leaf])
-        alt = -(voxels[:, 2] + 0.5) * res
-        band = (alt > _MIN_ALT_M) & (alt < _MAX_ALT_M)
-        values = None if log_odds is None \
-            else np.asarray(log_odds, float).reshape(-1)[leaf][owner][band]
-        return voxels[band], values
-
-    def _blobs(self, voxels: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """(centre m (2,), voxel lo (3,), voxel hi (3,), cells (C, 3)) of each small blob
-        of the occupied voxels (N, 3) given, found on the ground grid; its cells are the
-        3-D ones (of _CELL_VOXELS) its voxels are in."""
-        res = self.resolution_m
+        first, size = first[keep], size[keep]
+        if not len(first):
+            return []
+        voxels = _expand(first, size)
+        voxels = voxels[(-(voxels[:, 2] + 0.5) * res > _MIN_ALT_M)
+                        & (-(voxels[:, 2] + 0.5) * res < _MAX_ALT_M)]
         if not len(voxels):
             return []
         cells = voxels[:, :2] // _CELL_VOXELS
@@ -319,17 +299,16 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, float(a @ b) / (na * nb))))
 
 
-def _expand(first: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The voxels of leaves of edge <= 4 voxels, as (N, 3) indices, and each one's leaf."""
-    out, owners = [first[size == 1]], [np.flatnonzero(size == 1)]
+def _expand(first: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """The voxels of leaves of edge <= 4 voxels, as (N, 3) indices."""
+    out = [first[size == 1]]
     for n in (2, 4):
-        at = np.flatnonzero(size == n)
+        at = first[size == n]
         if len(at):
             k = np.arange(n)
             offsets = np.stack(np.meshgrid(k, k, k, indexing="ij"), -1).reshape(-1, 3)
-            out.append((first[at][:, None, :] + offsets[None]).reshape(-1, 3))
-            owners.append(np.repeat(at, len(offsets)))
-    return np.concatenate(out), np.concatenate(owners)
+            out.append((at[:, None, :] + offsets[None]).reshape(-1, 3))
+    return np.concatenate(out) if out else np.empty((0, 3), np.int64)
 
 
 def _new_cells(cells: np.ndarray, before: np.ndarray) -> np.ndarray:
@@ -356,17 +335,11 @@ class _FreeCells:
     hi: np.ndarray  # (L, 3) one past its last
 
     @classmethod
-    def of(cls, first: np.ndarray, size: np.ndarray, res: float,
-           seen_through: np.ndarray | None = None) -> _FreeCells:
-        """From the free leaves, and the voxels (N, 3) rays are clearing (a trail): a
-        mover walking back over its own trail walks into space seen through."""
+    def of(cls, first: np.ndarray, size: np.ndarray, res: float) -> _FreeCells:
         top_alt = -(first[:, 2] * res)
         bottom_alt = -((first[:, 2] + size) * res)
         keep = (top_alt > _MIN_ALT_M) & (bottom_alt < _MAX_ALT_M)
         first, size = first[keep], size[keep]
-        if seen_through is not None and len(seen_through):
-            first = np.concatenate([first, seen_through])
-            size = np.concatenate([size, np.ones(len(seen_through), np.int64)])
         return cls(first // _CELL_VOXELS, (first + size[:, None] - 1) // _CELL_VOXELS + 1)
 
     def holds_most(self, cells: np.ndarray) -> bool:
@@ -381,38 +354,3 @@ class _FreeCells:
             c = cells[:, None, :]
             free |= np.all((c >= a) & (c < b), axis=2).any(axis=1)
         return bool(free.sum() * 2 >= len(cells))
-
-
-class _Trail:
-    """Which occupied voxels are a trail: none of the last `_LIVE_S` of updates hit them.
-    A mover leaves its voxels occupied until rays have crossed them several times, so its
-    blob drags a trail; walking back over it, its leading edge moves inside its own box,
-    which says nothing. Without the trail the blob is where the mover is now. A hit raises
-    a voxel's log-odds; one that stays at the map's saturation counts as hit (a static
-    surface in view), one that fell or stayed below it was missed or not looked at."""
-
-    def __init__(self) -> None:
-        self._keys = np.empty(0, np.int64)
-        self._values = np.empty(0, float)
-        self._hit_s = np.empty(0, float)
-
-    def update(self, voxels: np.ndarray, values: np.ndarray, t_s: float) -> np.ndarray:
-        """Per voxel (N, 3) with its log-odds (N,) at map time `t_s`: whether it is a
-        trail."""
-        keys = _packed(voxels)
-        hit_s = np.full(len(keys), t_s)
-        if len(keys) and len(self._keys):
-            at = np.clip(np.searchsorted(self._keys, keys), 0, len(self._keys) - 1)
-            known = self._keys[at] == keys
-            saturated = values >= float(values.max()) - 1e-6
-            missed = known & (values <= self._values[at] + 1e-6) & ~saturated
-            hit_s[missed] = self._hit_s[at][missed]
-        order = np.argsort(keys, kind="stable")
-        self._keys, self._values, self._hit_s = keys[order], values[order], hit_s[order]
-        return hit_s < t_s - _LIVE_S - 1e-9
-
-
-def _packed(voxels: np.ndarray) -> np.ndarray:
-    """One int64 per voxel index (octomap's keys less its origin fit 16 bits a side)."""
-    v = np.asarray(voxels, np.int64) + (1 << 15)
-    return v[:, 0] << 32 | v[:, 1] << 16 | v[:, 2]

@@ -274,10 +274,9 @@ class Replanner:
         if s.predict_movers:
             if self.movers is None or self.movers.resolution_m != export.resolution_m:
                 self.movers = MoverTracker(export.resolution_m)
-            occ = leaves.occupied
-            self.movers.update(leaves.first[occ], leaves.size[occ], export.t_s,
-                               leaves.first[~occ], leaves.size[~occ],
-                               None if leaves.log_odds is None else leaves.log_odds[occ])
+            self.movers.update(leaves.first[leaves.occupied], leaves.size[leaves.occupied],
+                               export.t_s, leaves.first[~leaves.occupied],
+                               leaves.size[~leaves.occupied])
             self.sweeps = Sweeps(self.movers.swept_boxes(export.t_s), float(airframe[0]),
                                  float(airframe[2]))
             if self.movers.movers:
