@@ -21,7 +21,6 @@ from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
 from avoidd.planning.service import InlinePlanning
 from avoidd.sensing.frame import DepthFrame, Intrinsics
-from avoidd.settings_from_config import mount
 from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
 from avoidd.sim.vehicle import SimVehicle
@@ -59,8 +58,8 @@ class OnboardPerception:
         self.world = world
         self.vehicle = vehicle
         self.planning = planning
-        self.mount: Pose = mount(cam)
         self.core = PerceptionCore.from_config(config)
+        self.mount: Pose = self.core.pipeline.mount  # the camera the core maps frames from
         self.poses = PipelinePoses(self.core)
         self.sectors: ObstacleSectors | None = None
         self._polled: ObstacleSectors | None = None
