@@ -67,6 +67,7 @@ def test_log_level_before_or_after_the_subcommand(argv):
     assert build_parser(["run"]).parse_args(["run"]).log_level is None
 
 
+@pytest.mark.realtime
 def test_the_daemon_under_a_journal_stream_writes_priorities(tmp_path):
     """The real daemon, its stderr a file systemd would have named in JOURNAL_STREAM."""
     config = yaml.safe_load((ROOT / "config.yaml").read_text())

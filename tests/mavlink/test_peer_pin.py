@@ -77,6 +77,7 @@ async def _fly(signing: bool, tmp_path, attacker_first: bool) -> tuple[int, int,
     return rig.at_attacker, rig.at_autopilot, link
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("signing", [False, True])
 def test_nothing_from_another_address_moves_the_setpoints(signing, tmp_path):
     at_attacker, at_autopilot, link = asyncio.run(_fly(signing, tmp_path, attacker_first=False))
@@ -85,6 +86,7 @@ def test_nothing_from_another_address_moves_the_setpoints(signing, tmp_path):
     assert link.intake.pinned and link.intake.ignored > 50
 
 
+@pytest.mark.realtime
 def test_junk_and_foreign_frames_before_the_autopilot_pin_nothing(tmp_path):
     """Before the autopilot speaks, junk, bad CRCs, foreign, unsigned and wrongly signed
     frames (signing on) are parsed and refused: none becomes the peer, so nothing is sent
@@ -138,6 +140,7 @@ def test_a_truncated_datagram_does_not_eat_the_next_ones_frame():
         assert session.receive(good, 0.1) is heard
 
 
+@pytest.mark.realtime
 def test_after_a_link_timeout_the_autopilot_is_found_at_its_new_address():
     """A router restarted: the autopilot falls silent, then speaks from another port. Only
     after the link timeout does the daemon follow it there."""

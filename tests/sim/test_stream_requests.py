@@ -191,6 +191,7 @@ class _UdpCopter(asyncio.DatagramProtocol):
             self.transport.sendto(reply)
 
 
+@pytest.mark.realtime
 def test_loopback_frames_start_once_the_camera_asks(tmp_path: Path) -> None:
     world_path = tmp_path / "wall.yaml"
     world_path.write_text("home: {lat_deg: 45.0, lon_deg: 7.0, alt_m: 240.0}\nfloor: false\n"
