@@ -56,6 +56,11 @@ _GROW_M = 0.2  # uncertainty: the swept box grows by this ...
 _GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
 _GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
 _LEAVES_AT_ONCE = 4096  # free leaves tested against a blob's new cells in one array
+# A blob new or grown into space seen free less than this ago that is no taller than a person
+# or a car (its top below _CANDIDATE_TOP_M) may be one that has not moved long enough, or
+# fast enough, to be tracked: a candidate.
+CANDIDATE_YOUNG_S = 1.0
+_CANDIDATE_TOP_M = 2.5
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,10 @@ class _Track:
         return (self.hits >= _MIN_HITS and math.hypot(*self.velocity_m_s) >= _MIN_SPEED_M_S
                 and t_s - self.t_changed_s <= _COAST_S)
 
+    def is_candidate(self, t_s: float, res: float) -> bool:
+        return (t_s - self.t_changed_s < CANDIDATE_YOUNG_S and self.t_s >= t_s - 1e-9
+                and -self.lo[2] * res <= _CANDIDATE_TOP_M and not self.is_mover(t_s))
+
 
 class MoverTracker:
     """Tracks blobs across map updates (see the module docstring)."""
@@ -136,6 +145,17 @@ class MoverTracker:
                              t.t_changed_s)
                        for t in self._tracks if t.is_mover(t_s)]
         return self.movers
+
+    def candidates(self, t_s: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Horizontal boxes (metres, low and high corners) of the blobs in this update that
+        may yet turn out to move: new or grown into space seen free lately
+        (`CANDIDATE_YOUNG_S`), and low enough to be a person or a car. A person first seen at
+        the camera's range needs a few maps to be tracked, which at full cruise is most of the
+        distance to stop in, and a slow walker's blob grows a voxel at a time, too little for
+        a fit; tall things (poles, walls) do not walk."""
+        res = self.resolution_m
+        return [(t.lo[:2] * res, (t.hi[:2] + 1) * res) for t in self._tracks
+                if t.is_candidate(t_s, res)]
 
     def reset(self) -> None:
         """A new map (a pose jump): what was tracked is in the old frame."""

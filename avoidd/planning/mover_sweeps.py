@@ -78,6 +78,10 @@ class Sweeps:
         later = np.flatnonzero(inside[out[0]:])
         return float(s[out[0] + later[0]]) if len(later) else None
 
+    def touches(self, points: Sequence[NED], max_m: float = math.inf) -> bool:
+        """Some point of the polyline within `max_m` of its start is inside a sweep."""
+        return bool(self._along(points, max_m)[1].any())
+
     def leaves_within(self, points: Sequence[NED], within_m: float) -> bool:
         """The polyline, starting inside a sweep, is outside every sweep within `within_m`."""
         s, inside = self._along(points, within_m)

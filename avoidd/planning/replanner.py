@@ -20,7 +20,7 @@ import numpy as np
 
 from avoidd.cadence import Cadence
 from avoidd.mapping.leaves_stream import parse_leaves
-from avoidd.mapping.movers import MoverTracker
+from avoidd.mapping.movers import CANDIDATE_YOUNG_S, MoverTracker, SweptBox
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED, Path, Planner, PlanningFailure
 from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld
@@ -54,6 +54,11 @@ _LEAVE_SWEEP_M = 1.0
 # later, and at full cruise the vehicle could no longer stop short of it. So after a mover
 # was tracked the cruise is capped (ReplanSettings.mover_speed_m_s) for this long.
 _MOVER_MEMORY_S = 20.0
+# A blob new in the map and low enough to be a person (MoverTracker.candidates) is one until
+# it has stood still for a while: the cruise is capped as for a mover while one is within
+# the reach of someone walking this fast, until it is tracked and until the vehicle could
+# stop from the capped speed, of the path ahead.
+_CANDIDATE_WALK_M_S = 1.5
 # Under 0.3 m of GPS noise the box facing its way (0.1 m of margin) touched a pole in the
 # fault suite while the disc (0.27 m beside the airframe) flew clean.
 _NOISE_SIGMAS = 2.0
@@ -162,6 +167,7 @@ class Replanner:
         self._band: tuple[float, float] | None = None
         self.movers: MoverTracker | None = None  # made with the first map (its resolution)
         self.sweeps = Sweeps([], 0.0, 0.0)
+        self.candidates = Sweeps([], 0.0, 0.0)  # new low blobs grown by a walker's reach
         self._mover_seen_s = -math.inf
         # What the world was built from shows the space as it was at its newest frame; how
         # often such maps come is measured here, where they are acted on (a planner short of
@@ -281,6 +287,7 @@ class Replanner:
                                  float(airframe[2]))
             if self.movers.movers:
                 self._mover_seen_s = export.t_s
+            self.candidates = self._candidate_sweeps(export.t_s, float(airframe[0]))
         return CollisionWorld.from_export(
             export, leaves=leaves,
             bounds=bounds, half_extents=half,
@@ -342,7 +349,8 @@ class Replanner:
                     return update
             free, yielding = self._short_of_movers(remaining, free, mover_block)
         return [FreeUpdate(leg.leg_id, leg.path_id, s_ref + free, self._map_t(),
-                           yielding=yielding, speed_cap_m_s=self._speed_cap(), **self._pace())]
+                           yielding=yielding, speed_cap_m_s=self._speed_cap(remaining),
+                           **self._pace())]
 
     def _short_of_movers(self, points: tuple[NED, ...] | list[NED], free_m: float,
                          mover_at_m: float | None = None) -> tuple[float, bool]:
@@ -356,12 +364,26 @@ class Replanner:
             return free_m, False
         return max(0.0, entry - _YIELD_SHORT_M), True
 
-    def _speed_cap(self) -> float:
-        """The cruise cap while movers are about (see _MOVER_MEMORY_S)."""
+    def _speed_cap(self, ahead: tuple[NED, ...] | list[NED]) -> float:
+        """The cruise cap while movers are about (see _MOVER_MEMORY_S), or may be near the
+        path `ahead` (see _CANDIDATE_WALK_M_S)."""
         t = self._map_t()
-        if t is None or t - self._mover_seen_s > _MOVER_MEMORY_S:
-            return math.inf
-        return self.settings.mover_speed_m_s
+        if t is not None and t - self._mover_seen_s <= _MOVER_MEMORY_S:
+            return self.settings.mover_speed_m_s
+        if self.candidates and self.candidates.touches(ahead, self.settings.lookahead_m):
+            return self.settings.mover_speed_m_s
+        return math.inf
+
+    def _candidate_sweeps(self, t_s: float, radius_m: float) -> Sweeps:
+        """The tracker's candidates (MoverTracker.candidates) at map time `t_s`, each grown
+        by the vehicle's `radius_m` and by how far someone there could walk before it is
+        tracked and the vehicle has stopped from the capped speed."""
+        s = self.settings
+        stop_s = min(s.mover_speed_m_s, s.cruise_speed_m_s) / s.max_accel_m_s2
+        reach = _CANDIDATE_WALK_M_S * (CANDIDATE_YOUNG_S + stop_s)
+        boxes = [] if self.movers is None else self.movers.candidates(t_s)
+        return Sweeps([SweptBox(0, lo[None], hi[None], (-math.inf, math.inf), np.zeros(2))
+                       for lo, hi in boxes], radius_m + reach, 0.0)
 
     def _escape(self, leg: _Leg, here: NED, now: float) -> list[Update]:
         """Out of a mover's way: straight to the nearest point outside every sweep, a path
@@ -454,7 +476,8 @@ class Replanner:
         if self.sweeps and path.source != "escape":
             free, _ = self._short_of_movers(path.points, free)
         return PathUpdate(leg.leg_id, leg.path_id, path, reason, free, leg.final,
-                          self._map_t(), compute_ms, self._speed_cap(), **self._pace())
+                          self._map_t(), compute_ms, self._speed_cap(path.points),
+                          **self._pace())
 
     def _map_t(self) -> float | None:
         return self.world.map_t_s if self.world is not None else None

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from avoidd.mapping.movers import MoverTracker
+from avoidd.mapping.movers import CANDIDATE_YOUNG_S, MoverTracker
 from avoidd.planning.mover_sweeps import Sweeps
 
 RES = 0.1
@@ -165,3 +165,35 @@ def test_a_car_discovered_under_rays_that_passed_over_its_roof_is_not_moving():
         car = _box((7.0, 0.0, -1.5), (far, 2.5, 0.0))
         tracker.update(car, np.ones(len(car), int), t, over_roof, np.ones(len(over_roof), int))
         assert not tracker.movers, t
+
+
+def test_a_new_low_blob_is_a_candidate_until_it_has_stood_still_and_a_pole_never_is():
+    """A person first mapped at the camera's range has not moved long enough to be tracked:
+    until it has stood still for a while it may be one. Something taller than a person or a
+    car never walks."""
+    tracker = MoverTracker(RES)
+    person = _box((6.0, -3.0, -1.8), (6.5, -2.5, 0.0))
+    pole = _box((5.0, 1.0, -4.0), (5.3, 1.3, 0.0))
+    v = np.concatenate([person, pole])
+    seen = []
+    for t in np.arange(0.0, 2.0, DT):
+        tracker.update(v, np.ones(len(v), int), t)
+        seen.append((t, [tuple(np.round(lo, 1)) for lo, _ in tracker.candidates(t)]))
+    young = [c for t, c in seen if t < CANDIDATE_YOUNG_S - 1e-6]
+    old = [c for t, c in seen if t > CANDIDATE_YOUNG_S + 1e-6]
+    assert all(c == [(6.0, -3.0)] for c in young)
+    assert all(c == [] for c in old)
+    assert not tracker.movers
+
+
+def test_a_slow_walker_too_slow_to_fit_stays_a_candidate_while_it_walks_into_free_space():
+    tracker = MoverTracker(RES)
+    free = _free_around((0.0, -8.0), (12.0, 8.0), edge=2)
+    unfitted = 0
+    for t in np.arange(0.0, 3.0, DT):
+        v = _person(t, (0.0, 0.4), clear_every_s=1.0)
+        tracker.update(v, np.ones(len(v), int), t, *free)
+        if not tracker.movers:
+            unfitted += 1
+            assert len(tracker.candidates(t)) == 1, t
+    assert unfitted > 1.5 * CANDIDATE_YOUNG_S / DT  # longer than a standing blob would be

@@ -10,7 +10,7 @@ import numpy as np
 import shipped_settings
 from planning_scenes import add_box, free_tree, world_of
 
-from avoidd.mapping.movers import SweptBox
+from avoidd.mapping.movers import MoverTracker, SweptBox
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.mover_sweeps import Sweeps
 from avoidd.planning.replanner import FreeUpdate, PathUpdate, Replanner, ReplanSettings
@@ -136,3 +136,31 @@ def test_the_replanner_steps_out_of_the_way_of_a_walker_coming_at_it():
     assert u.reason == "escape" and not u.final
     end = u.path.points[-1]
     assert abs(end[1]) > 0.25 + RADIUS and end[0] < 6.2  # aside, not toward it
+
+
+def _candidate_cap(at_ne, top_m: float) -> float:
+    """The speed cap of the re-check after a map with one new blob standing at `at_ne`
+    (0.5 m square, from the floor up to `top_m`)."""
+    r = _replanner(Sweeps([], RADIUS, HALF_H))
+    r.movers = MoverTracker(0.1)
+    lo = np.floor(np.array([at_ne[0] - 0.25, at_ne[1] - 0.25, -top_m]) / 0.1).astype(int)
+    hi = np.ceil(np.array([at_ne[0] + 0.25, at_ne[1] + 0.25, 0.0]) / 0.1).astype(int) - 1
+    axes = [np.arange(a, b + 1) for a, b in zip(lo, hi)]
+    blob = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    r.movers.update(blob, np.ones(len(blob), int), 0.1)
+    r.candidates = r._candidate_sweeps(0.1, RADIUS)
+    r.progress((1.0, 0.0, -1.5), (1.0, 0.0, -1.5), (2.0, 0.0, 0.0))
+    r._export = _MAP
+    r._build = lambda *a: r.world
+    (u,) = r.step(0.1)
+    assert isinstance(u, FreeUpdate) and not u.yielding
+    return u.speed_cap_m_s
+
+
+def test_a_new_blob_as_low_as_a_person_near_the_way_caps_the_speed_until_it_is_known():
+    """Two metres beside the path a new person-sized blob could be someone about to cross:
+    the vehicle slows as for a mover. Far aside, or as tall as a pole, it does not."""
+    capped = ReplanSettings(shipped_settings.planner()).mover_speed_m_s
+    assert _candidate_cap((6.0, -2.0), 1.8) == capped
+    assert _candidate_cap((6.0, -9.0), 1.8) == math.inf
+    assert _candidate_cap((6.0, -2.0), 3.5) == math.inf
