@@ -233,6 +233,10 @@ class LegFlight:
         if update.leg_id != leg.leg_id:
             return
         if isinstance(update, PathUpdate | FreeUpdate):
+            # A cap that comes down below the vehicle's speed slows it: a brake for a mover.
+            if update.speed_cap_m_s < min(self._mover_cap_m_s, _speed(state)) and \
+                    update.map_t_s is not None and self.observer is not None:
+                self.observer.on_brake(now, now - update.map_t_s)
             self._mover_cap_m_s = update.speed_cap_m_s
         if isinstance(update, PathUpdate):
             replan = update.reason in REPLAN_REASONS
@@ -361,3 +365,11 @@ class LegFlight:
             self.port.statustext("setpoint held inside the fence", WARNING)
         velocity = None if sp.velocity_ned is None else (0.0, 0.0, 0.0)  # no push outward
         return replace(sp, position_ned=(north, east, down), velocity_ned=velocity)
+
+
+def _speed(state: VehicleState) -> float:
+    """Horizontal speed, 0 without a position."""
+    if not has_pose(state):
+        return 0.0
+    vn, ve, _ = state.position.value.velocity  # type: ignore[union-attr]
+    return math.hypot(vn, ve)

@@ -64,6 +64,24 @@ def test_the_observer_hears_the_replan_its_latency_and_the_brake() -> None:
     assert log.brake_latencies_s == pytest.approx([0.10]) and log.brakes_s == [t]
 
 
+@pytest.mark.parametrize("speed, brakes", [(3.0, 1), (1.0, 0)])
+def test_a_mover_cap_below_the_vehicles_speed_is_a_brake(speed: float, brakes: int) -> None:
+    """A candidate mover caps the cruise: that slows a vehicle flying faster than the cap
+    (a reaction, as a yield is), and does nothing to one already slower."""
+    path = Path((HERE, GOAL), "straight")
+    answers: list[list[Update]] = [[
+        PathUpdate(1, 1, path, "new", 10.0, True, -0.1, 0.0),
+        FreeUpdate(1, 1, 10.0, -0.05, speed_cap_m_s=2.0),
+        FreeUpdate(1, 1, 10.0, -0.04, speed_cap_m_s=2.0)]]
+    log = FlightLog()
+    flight = LegFlight(SequencerSettings(), Planning(answers), RecordingPort(), log)
+    for k in range(3):
+        state = _state(k * 0.05)
+        state.position = Stamped(LocalPosition(k * 50, *HERE, speed, 0.0, 0.0), k * 0.05)
+        flight.fly_to(GOAL, state, k * 0.05, 0.05, 0.0, seq=2)
+    assert len(log.brakes_s) == brakes
+
+
 def test_without_an_observer_the_leg_flies_the_same() -> None:
     path = Path((HERE, GOAL), "straight")
     ports = []
