@@ -193,8 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'probe':13} {'figure':22} {'SITL':>8} {'sim':>8} {'tol':>6}  match")
     for probe, fig, a, b, tol, ok in rows:
         print(f"{probe:13} {fig:22} {_fmt(a):>8} {_fmt(b):>8} {tol:>6g}  {'yes' if ok else 'no'}")
-    version = sitl.get("version") or sitl.get("sw_version")
-    print(f"ArduPilot: {version} {sitl.get('git_hash') or ''}")
+    version = f"{sitl.get('sw_version')} ({sitl.get('git_hash')})"
+    print(f"ArduPilot: {version}")
     print(json.dumps({"sitl": sitl["figures"], "sim": sim["figures"], "ardupilot": version,
                       "matches": sum(r[5] for r in rows), "compared": len(rows)}))
     return 0 if not (sitl.get("error") or sim.get("error")) else 1

@@ -55,13 +55,14 @@ RC_IGNORE = 65535
 # Times within 0.5 s (0.3 s for the rise), distances within 0.3 m (0.1 m where a position
 # target is held, 0.5 m where a coast or a mode's braking ends), speeds within 0.3 m/s; rates
 # within 1 Hz, the same message types; arming within 5 s. Two SITL runs agreed within a
-# tenth of these.
+# third of these.
 TOLERANCES: dict[tuple[str, str], float] = {
     ("rates", "heartbeat_hz"): 0.3,
     ("rates", "local_position_ned_hz"): 1.0,
     ("rates", "other_types"): 0.0,
     ("param_set", "answered"): 0.0,
     ("arming", "arm_s"): 5.0,
+    ("step", "delay_s"): 0.1,
     ("step", "rise_s"): 0.3,
     ("step", "overshoot_m"): 0.3,
     ("step", "rest_s"): 0.5,
@@ -72,6 +73,7 @@ TOLERANCES: dict[tuple[str, str], float] = {
     ("ramp", "rest_s"): 0.5,
     ("ramp", "rest_m"): 0.1,
     ("ramp", "peak_m_s"): 0.3,
+    ("brake", "delay_s"): 0.1,
     ("brake", "rise_s"): 0.3,
     ("brake", "stop_m"): 0.3,
     ("brake", "rest_s"): 0.5,
@@ -83,6 +85,7 @@ TOLERANCES: dict[tuple[str, str], float] = {
     ("loiter", "stop_m"): 0.5,
     ("loiter", "rest_s"): 0.5,
     ("loiter", "peak_m_s"): 0.3,
+    ("loiter", "height_m"): 0.3,
 }
 
 
@@ -166,8 +169,8 @@ def _at(t: np.ndarray, x: np.ndarray, when_s: float) -> float:
 
 
 def figures(trace: ProbeTrace) -> dict[str, float | None]:
-    """The probe's figures: rise time to 90 %, overshoot, time to rest, where it rests
-    (from the probe's reference point), peak speed."""
+    """The probe's figures: delay (to 0.2 m/s), rise time to 90 %, overshoot, time to
+    rest, where it rests (from the probe's reference point), peak speed."""
     t, x, v = trace.along()
     if t.size < 2:
         return {}
@@ -176,7 +179,8 @@ def figures(trace: ProbeTrace) -> dict[str, float | None]:
     name = trace.name
     out: dict[str, float | None]
     if name == "step":
-        out = {"rise_s": _first(t, x >= 0.9 * STEP_M), "overshoot_m": float(x.max() - STEP_M),
+        out = {"delay_s": _first(t, v >= 0.1 * SPEED_M_S),
+               "rise_s": _first(t, x >= 0.9 * STEP_M), "overshoot_m": float(x.max() - STEP_M),
                "rest_s": rest_after(t, v, 0.0), "rest_m": float(x[-1] - STEP_M)}
     elif name == "ramp":
         end = SPEED_M_S * ev["stop"]
@@ -190,7 +194,10 @@ def figures(trace: ProbeTrace) -> dict[str, float | None]:
         out = {"stop_m": float(x[-1] - _at(t, x, ev["stop"])),
                "rest_s": rest_after(t, v, ev["stop"])}
         if name == "brake":
+            out["delay_s"] = _first(t, v >= 0.1 * SPEED_M_S)
             out["rise_s"] = _first(t, v >= 0.9 * SPEED_M_S)
+        else:  # the most its height strayed from ALT_M, RC3 at mid
+            out["height_m"] = max(abs(-p.d - ALT_M) for p in trace.samples)
     out["peak_m_s"] = peak
     return {k: (None if val is None else round(val, 3)) for k, val in out.items()}
 
@@ -206,7 +213,6 @@ class ProbeDriver:
         self.guid_timeout_s = guid_timeout_s
         self.figures: dict[str, dict[str, float | None]] = {}
         self.traces: dict[str, ProbeTrace] = {}
-        self.version: str | None = None  # the boot banner, e.g. "ArduCopter V4.7.0-dev (...)"
         self.sw_version: int | None = None  # AUTOPILOT_VERSION.flight_sw_version
         self.git_hash: str | None = None  # AUTOPILOT_VERSION.flight_custom_version
         self.error: str | None = None
@@ -258,8 +264,6 @@ class ProbeDriver:
                 self._param = (now, msg.param_value)
         elif kind == "COMMAND_ACK":
             self._acks.append((now, msg.command, msg.result))
-        elif kind == "STATUSTEXT" and msg.text.startswith("ArduCopter V"):
-            self.version = self.version or msg.text.strip()
         elif kind == "AUTOPILOT_VERSION":
             self.sw_version = msg.flight_sw_version
             self.git_hash = bytes(msg.flight_custom_version).rstrip(b"\0").decode(
@@ -284,7 +288,7 @@ class ProbeDriver:
 
     def result(self) -> dict:
         """Per-probe figures, with the version and any error."""
-        return {"version": self.version, "sw_version": version_text(self.sw_version),
+        return {"sw_version": version_text(self.sw_version),
                 "git_hash": self.git_hash, "error": self.error,
                 "clock_ratio": self.clock_ratio(), "unasked_params": self.unasked_params,
                 "figures": self.figures}
