@@ -59,6 +59,7 @@ RC_IGNORE = 65535
 TOLERANCES: dict[tuple[str, str], float] = {
     ("rates", "heartbeat_hz"): 0.3,
     ("rates", "local_position_ned_hz"): 1.0,
+    ("rates", "attitude_hz"): 1.0,
     ("rates", "other_types"): 0.0,
     ("param_set", "answered"): 0.0,
     ("arming", "arm_s"): 5.0,
@@ -352,6 +353,7 @@ class ProbeDriver:
         others = [k for k in hz if k not in ("HEARTBEAT", "STATUSTEXT")]
         self.figures["rates"] = {"heartbeat_hz": hz.get("HEARTBEAT", 0.0),
                                  "local_position_ned_hz": hz.get("LOCAL_POSITION_NED", 0.0),
+                                 "attitude_hz": hz.get("ATTITUDE", 0.0),
                                  "other_types": float(len(others))}
         self.figures["rates_seen"] = hz  # type: ignore[assignment]
 

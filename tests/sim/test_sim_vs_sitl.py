@@ -44,6 +44,8 @@ MISMATCHES: dict[tuple[str, str], str] = {
     ("rates", "other_types"): "the simulator streams ATTITUDE, positions, SYS_STATUS and "
                               "more unasked; SITL sends only HEARTBEAT, STATUSTEXT and "
                               "PARAM_VALUE",
+    ("rates", "attitude_hz"): "the simulator streams ATTITUDE at 10 Hz from boot; SITL "
+                              "sends none until asked",
     ("param_set", "answered"): "the simulator ignores PARAM_SET; SITL answers with "
                                "PARAM_VALUE",
     ("arming", "arm_s"): "the simulator arms after --ekf-ready-s (5 s); SITL's EKF takes "
