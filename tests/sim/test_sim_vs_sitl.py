@@ -51,7 +51,7 @@ MISMATCHES: dict[tuple[str, str], str] = {
     ("arming", "arm_s"): "the simulator arms after --ekf-ready-s (5 s); SITL's EKF takes "
                          "about 40 s to accept GPS",
     ("step", "delay_s"): f"SITL takes 0.41 s to reach 0.2 m/s, the simulator 0.2 s: {_LAG}",
-    ("brake", "delay_s"): f"SITL takes 0.42 s to reach 0.2 m/s, the simulator 0.2 s: {_LAG}",
+    ("brake", "delay_s"): f"SITL takes 0.41 s to reach 0.2 m/s, the simulator 0.2 s: {_LAG}",
     ("ramp", "overshoot_m"): f"SITL overshoots a stopped ramp by more: {_ACCEL}",
     ("ramp", "rest_s"): f"SITL takes longer to rest after the ramp stops: {_ACCEL}",
     ("brake", "rise_s"): f"SITL reaches 2 m/s later: {_ACCEL}",
