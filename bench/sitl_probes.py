@@ -15,7 +15,7 @@ along its own axis (north or south, so the vehicle stays near home):
   velocity feed-forward in the last target);
 - loiter: the velocity target, then LOITER with RC1-4 at mid (RC_CHANNELS_OVERRIDE).
 Figures are along the probe's axis from where it started, on LOCAL_POSITION_NED (the
-estimate both autopilots report).
+estimate both autopilots report); SIM_STATE (the true state) only tells how late that is.
 """
 
 from __future__ import annotations
@@ -54,8 +54,8 @@ RC_IGNORE = 65535
 # (probe, figure) -> tolerance, in the figure's unit: what "the simulator matches SITL" means.
 # Times within 0.5 s (0.3 s for the rise), distances within 0.3 m (0.1 m where a position
 # target is held, 0.5 m where a coast or a mode's braking ends), speeds within 0.3 m/s; rates
-# within 1 Hz, the same message types; arming within 5 s. Two SITL runs agreed within a
-# third of these.
+# within 1 Hz, the same message types; arming within 5 s. Five SITL runs agreed within half
+# of these.
 TOLERANCES: dict[tuple[str, str], float] = {
     ("rates", "heartbeat_hz"): 0.3,
     ("rates", "local_position_ned_hz"): 1.0,
@@ -75,6 +75,7 @@ TOLERANCES: dict[tuple[str, str], float] = {
     ("ramp", "rest_m"): 0.1,
     ("ramp", "peak_m_s"): 0.3,
     ("brake", "delay_s"): 0.1,
+    ("brake", "report_lag_s"): 0.05,
     ("brake", "rise_s"): 0.3,
     ("brake", "stop_m"): 0.3,
     ("brake", "rest_s"): 0.5,
@@ -117,6 +118,7 @@ class ProbeTrace:
     axis: float  # +1 north, -1 south
     events: dict[str, float] = field(default_factory=dict)
     samples: list[Sample] = field(default_factory=list)
+    truth: list[tuple[float, float, float]] = field(default_factory=list)  # SIM_STATE t, vn, ve
 
     def along(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t from the start, distance along the axis from the origin, horizontal speed)."""
@@ -169,6 +171,23 @@ def _at(t: np.ndarray, x: np.ndarray, when_s: float) -> float:
     return float(np.interp(when_s, t, x))
 
 
+def report_lag_s(trace: ProbeTrace, longest_s: float = 0.5) -> float | None:
+    """How late the reported velocity (LOCAL_POSITION_NED) follows the true one (SIM_STATE):
+    the shift, in 10 ms steps, that best lays the true speed along the axis onto the
+    reported one. A lag here moves every figure read from the estimate, not the airframe."""
+    if len(trace.truth) < 10 or len(trace.samples) < 10:
+        return None
+    tt = np.array([x[0] for x in trace.truth])
+    vt = np.array([x[1] * trace.axis for x in trace.truth])
+    te = np.array([p.t_s for p in trace.samples])
+    ve = np.array([p.vn * trace.axis for p in trace.samples])
+    keep = te >= tt[0] + longest_s
+    shifts = np.arange(0.0, longest_s + 1e-9, 0.01)
+    errors = [float(np.mean((ve[keep] - np.interp(te[keep] - sh, tt, vt)) ** 2))
+              for sh in shifts]
+    return float(shifts[int(np.argmin(errors))])
+
+
 def figures(trace: ProbeTrace) -> dict[str, float | None]:
     """The probe's figures: delay (to 0.2 m/s), rise time to 90 %, overshoot, time to
     rest, where it rests (from the probe's reference point), peak speed."""
@@ -195,6 +214,7 @@ def figures(trace: ProbeTrace) -> dict[str, float | None]:
         out = {"stop_m": float(x[-1] - _at(t, x, ev["stop"])),
                "rest_s": rest_after(t, v, ev["stop"])}
         if name == "brake":
+            out["report_lag_s"] = report_lag_s(trace)
             out["delay_s"] = _first(t, v >= 0.1 * SPEED_M_S)
             out["rise_s"] = _first(t, v >= 0.9 * SPEED_M_S)
         else:  # the most its height strayed from ALT_M, RC3 at mid
@@ -257,6 +277,8 @@ class ProbeDriver:
             self._boot = (now, msg.time_boot_ms / 1000.0)
             if self._trace is not None:
                 self._trace.samples.append(self.pos)
+        elif kind == "SIM_STATE" and self._trace is not None:
+            self._trace.truth.append((now, msg.vn, msg.ve))
         elif kind == "PARAM_VALUE":
             name = str(msg.param_id).rstrip("\x00")
             if self._counting:
@@ -358,16 +380,20 @@ class ProbeDriver:
         self.figures["rates_seen"] = hz  # type: ignore[assignment]
 
     def _request_streams(self) -> Iterator[None]:
-        """LOCAL_POSITION_NED at STREAM_HZ, and AUTOPILOT_VERSION once."""
+        """LOCAL_POSITION_NED and SIM_STATE (the true state, SITL's and the simulator's) at
+        STREAM_HZ, and AUTOPILOT_VERSION once."""
         self._command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         asked = [-math.inf]
 
         def ask() -> None:
             if self.now - asked[0] >= 2.0:
                 asked[0] = self.now
-                self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                              mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e6 / STREAM_HZ)
+                for msg_id in (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                               mavlink.MAVLINK_MSG_ID_SIM_STATE):
+                    self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id,
+                                  1e6 / STREAM_HZ)
 
+        ask()  # once at least, if the vehicle streams LOCAL_POSITION_NED already
         yield from self._until(lambda: self.pos is not None and self.now - self.pos.t_s < 0.5,
                                ARM_WITHIN_S, "LOCAL_POSITION_NED", ask)
 

@@ -28,6 +28,7 @@ from bench.sitl_probes import (  # noqa: E402
     ProbeTrace,
     Sample,
     figures,
+    report_lag_s,
     rest_after,
     run_in_memory,
     version_text,
@@ -116,6 +117,8 @@ def test_figures_from_the_recorded_trace_are_the_recorded_figures() -> None:
                          for t, x, v in SITL["traces"][probe]]
         again = figures(trace)
         for name, value in SITL["figures"][probe].items():
+            if name == "report_lag_s":  # needs the true velocity, not kept in the trace
+                continue
             assert math.isclose(again[name], value, abs_tol=0.15), (probe, name)
 
 
@@ -146,6 +149,22 @@ def test_brake_figures_on_a_known_response() -> None:
     f = figures(_trace("brake", t, x, {"stop": 3.0}))
     assert f["stop_m"] == pytest.approx(2.0, abs=0.01)
     assert f["rest_s"] == pytest.approx(1.9, abs=0.05)  # below 0.1 m/s, 0.1 s before 0
+
+
+def test_report_lag_on_a_known_delay() -> None:
+    """An estimate that reports the true speed 0.15 s late, flown south."""
+    t = np.arange(0.0, 8.0, 0.05)
+
+    def speed(at: np.ndarray) -> np.ndarray:
+        return np.clip(at, 0.0, 2.0) - np.clip(at - 3.0, 0.0, 2.0)
+
+    tr = ProbeTrace("brake", 0.0, (0.0, 0.0), -1.0)
+    tr.truth = [(ti, -vi, 0.0) for ti, vi in zip(t, speed(t), strict=True)]
+    tr.samples = [Sample(ti, 0.0, 0.0, -2.0, -vi, 0.0, 0.0)
+                  for ti, vi in zip(t, speed(t - 0.15), strict=True)]
+    assert report_lag_s(tr) == pytest.approx(0.15, abs=0.011)
+    tr.truth = []
+    assert report_lag_s(tr) is None
 
 
 def test_rest_is_none_while_still_moving() -> None:
