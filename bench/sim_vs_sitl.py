@@ -1,7 +1,8 @@
 """The project's simulator against ArduPilot Copter SITL on the same scripted inputs
-(bench/sitl_probes.py): position step, position+velocity ramp, velocity braking, GUID_TIMEOUT
-expiry with velocity feed-forward, LOITER braking, message rates before any request,
-PARAM_SET of GUID_TIMEOUT, and boot to armable.
+(bench/sitl_probes.py; the figures and tolerances in bench/sitl_figures.py): position step,
+position+velocity ramp, velocity braking, GUID_TIMEOUT expiry with velocity feed-forward,
+LOITER braking, message rates before any request, PARAM_SET of GUID_TIMEOUT, and boot to
+armable.
 
 Run (under `nice -n 10`; one SITL at a time, about 2 minutes of it):
   .venv/bin/python bench/sim_vs_sitl.py --arducopter PATH [--defaults FILES]
@@ -41,13 +42,8 @@ from bench.sitl import (  # noqa: E402
     sitl_argv,
     sitl_ports,
 )
-from bench.sitl_probes import (  # noqa: E402
-    GCS,
-    POLL_HZ,
-    TOLERANCES,
-    ProbeDriver,
-    run_in_memory,
-)
+from bench.sitl_figures import TOLERANCES  # noqa: E402
+from bench.sitl_probes import GCS, POLL_HZ, ProbeDriver, run_in_memory  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN_WITHIN_S = 300.0

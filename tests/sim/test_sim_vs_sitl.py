@@ -3,7 +3,8 @@
 SITL's figures were measured with bench/sim_vs_sitl.py and are kept as data
 (tests/data/sitl_responses.json, with downsampled traces); here the project's simulated
 vehicle is flown through the same probes in memory (bench/sitl_probes.py) and each figure
-is checked against SITL's within its stated tolerance (TOLERANCES there, the README's table).
+is checked against SITL's within its stated tolerance (bench/sitl_figures.py's TOLERANCES,
+the README's table).
 Where the simulator does not match today the case is an expected failure, strict: when the
 model is changed to match, the test goes red until the mark (and the data, if re-measured)
 is updated.
@@ -21,7 +22,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from bench.sitl_probes import (  # noqa: E402
+from bench.sitl_figures import (  # noqa: E402
     MOTION_PROBES,
     REST_SPEED_M_S,
     TOLERANCES,
@@ -30,9 +31,9 @@ from bench.sitl_probes import (  # noqa: E402
     figures,
     report_lag_s,
     rest_after,
-    run_in_memory,
     version_text,
 )
+from bench.sitl_probes import run_in_memory  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "sitl_responses.json"
 SITL = json.loads(DATA.read_text())
