@@ -36,7 +36,7 @@ from avoidd.sim.options import SimOptions  # noqa: E402
 from avoidd.sim.processes import Process  # noqa: E402
 from bench.sitl import (  # noqa: E402
     _listening,
-    default_defaults,
+    check_arducopter,
     free_instance,
     sim_argv,
     sitl_argv,
@@ -164,12 +164,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=Path("out/sim_vs_sitl"))
     args = parser.parse_args(argv)
     if args.sitl_from is None:
-        if args.arducopter is None:
-            parser.error("--arducopter: required (or set $ARDUCOPTER, or --sitl-from FILE)")
-        args.arducopter = Path(args.arducopter)
-        if not os.access(args.arducopter, os.X_OK):
-            parser.error(f"--arducopter: {args.arducopter} is not an executable")
-        args.defaults = args.defaults or str(default_defaults(args.arducopter))
+        check_arducopter(parser, args, "or set $ARDUCOPTER, or --sitl-from FILE")
     return args
 
 

@@ -468,14 +468,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     args.out = args.out or Path("out/sitl" if args.autopilot == "sitl" else "out/sitl-sim")
     if args.autopilot == "sitl":
-        if args.arducopter is None:
-            parser.error("--arducopter: required (or set $ARDUCOPTER)")
-        args.arducopter = Path(args.arducopter)
-        if not os.access(args.arducopter, os.X_OK):
-            parser.error(f"--arducopter: {args.arducopter} is not an executable")
-        args.defaults = args.defaults or str(default_defaults(args.arducopter))
+        check_arducopter(parser, args, "or set $ARDUCOPTER")
     args.worlds = [w for w in args.worlds.split(",") if w]
     return args
+
+
+def check_arducopter(parser: argparse.ArgumentParser, args: argparse.Namespace,
+                     hint: str) -> None:
+    """`args.arducopter` as an executable Path and `args.defaults` filled in from the tree it
+    was built in, or the parser's error (`hint`: the other ways to give it)."""
+    if args.arducopter is None:
+        parser.error(f"--arducopter: required ({hint})")
+    args.arducopter = Path(args.arducopter)
+    if not os.access(args.arducopter, os.X_OK):
+        parser.error(f"--arducopter: {args.arducopter} is not an executable")
+    args.defaults = args.defaults or str(default_defaults(args.arducopter))
 
 
 def main(argv: list[str] | None = None) -> int:
