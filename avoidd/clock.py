@@ -10,6 +10,10 @@ from __future__ import annotations
 import asyncio
 import time
 
+# Times that are equal on a simulated clock's grid of steps can differ in the last bit: two
+# times this close are the same time.
+SAME_TIME_S = 1e-9
+
 
 class Clock:
     def __init__(self, scale: float = 1.0, start_s: float | None = None) -> None:

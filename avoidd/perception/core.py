@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 from dataclasses import asdict, dataclass
 
+from avoidd.clock import SAME_TIME_S
 from avoidd.config import Config
 from avoidd.mapping.snapshot import MapExport, MapSnapshot
 from avoidd.perception.backstop import ObstacleSectors, SectorStream, sector_stream
@@ -25,8 +26,6 @@ from avoidd.safety.frame_freeze import FrameFreezeDetector
 from avoidd.sensing.frame import DepthFrame
 from avoidd.settings_from_config import filter_settings, map_report_rate_hz, map_settings, mount
 
-# Times that are equal on a simulated clock's grid of steps can differ in the last bit.
-_EPS_S = 1e-9
 # The perception process polls on each frame, and this long after the last poll when none
 # comes (its read timeout): waiting frames and reports wait no longer than that.
 IDLE_POLL_S = 0.05
@@ -115,7 +114,7 @@ class PerceptionCore:
         a late caller gets one report, not a burst of them."""
         self.pending.offer(None, now)
         due = self._next_report_s
-        if due is not None and now + _EPS_S < due:
+        if due is not None and now + SAME_TIME_S < due:
             return None
         on_time = due is not None and now - due < self.report_period_s
         self._next_report_s = (due if on_time else now) + self.report_period_s

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections import deque
 
+from avoidd.clock import SAME_TIME_S
 from avoidd.config import Config
 from avoidd.geometry import Pose
 from avoidd.perception.backstop import ObstacleSectors
@@ -25,8 +26,6 @@ from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
 from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World
-
-_EPS_S = 1e-9  # the simulator's steps add up to times that differ in the last bit
 
 
 class PipelinePoses:
@@ -101,19 +100,19 @@ class OnboardPerception:
 
     def tick(self, now: float) -> None:
         read = False
-        if now + _EPS_S >= self._next_frame_s:
+        if now + SAME_TIME_S >= self._next_frame_s:
             self._next_frame_s = now + self.frame_period_s
             self._due_frames += 1
             if self._due_frames % self.starve_every == 0:
                 read = self._read(now)
         if not self.starved:
             self._busy_until.clear()
-            if read or now + _EPS_S >= self._next_poll_s:
+            if read or now + SAME_TIME_S >= self._next_poll_s:
                 self._next_poll_s = now + IDLE_POLL_S
                 self._hand_on(self.core.poll(now), now)
             return
-        if self._busy_until and self._busy_until[0] <= now + _EPS_S:
-            while self._busy_until and self._busy_until[0] <= now + _EPS_S:
+        if self._busy_until and self._busy_until[0] <= now + SAME_TIME_S:
+            while self._busy_until and self._busy_until[0] <= now + SAME_TIME_S:
                 self._busy_until.popleft()
             self._hand_on(self.core.poll(now), now)
 
