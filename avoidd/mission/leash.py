@@ -20,15 +20,21 @@ _DETOUR_GRACE_S = 5.0
 class Progress:
     """A leg that has got no closer by `_PROGRESS_M` for `no_progress_s`, or has flown
     `max_detour` times its straight length and got no closer for `_DETOUR_GRACE_S`, is
-    lost."""
+    lost. Time the vehicle was held back by its own slowness (`counts=False`: maps too slow
+    or too old to fly on, a CPU short of time) is not time without progress: a starved
+    daemon flies slower, it has not lost its way."""
 
     straight_m: float
     best_m: float
     best_s: float
     last: NED
     flown_m: float = 0.0
+    last_s: float | None = None
 
-    def update(self, here: NED, goal: NED, now: float) -> None:
+    def update(self, here: NED, goal: NED, now: float, counts: bool = True) -> None:
+        if not counts and self.last_s is not None:
+            self.best_s += now - self.last_s
+        self.last_s = now
         self.flown_m += math.dist(here, self.last)
         self.last = here
         d = math.dist(here, goal)

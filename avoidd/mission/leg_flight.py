@@ -122,7 +122,7 @@ class LegFlight:
             self._hold(here, now)
             return False
         assert leg.progress is not None
-        leg.progress.update(here, goal, now)
+        leg.progress.update(here, goal, now, counts=not self._held_by_maps(now))
         if leg.reached_s is None and leg.progress.lost(now, self.settings.max_detour,
                                                        self.settings.no_progress_s):
             self._give_up(leg, here, now, seq)
@@ -155,6 +155,11 @@ class LegFlight:
         on maps that are old or far apart (`_map_cap_m_s`), and while movers are about."""
         return min(self.speed_m_s, self._link_cap_m_s(), self._map_cap_m_s(now),
                    self._mover_cap_m_s)
+
+    def _held_by_maps(self, now: float) -> bool:
+        """The map cap is what limits the speed now (maps slow or old: a starved CPU)."""
+        return self._map_cap_m_s(now) < min(self.speed_m_s, self._link_cap_m_s(),
+                                            self._mover_cap_m_s)
 
     def _map_cap_m_s(self, now: float) -> float:
         """avoidd.mission.map_cap: the vehicle flies blind from the newest map's frame until

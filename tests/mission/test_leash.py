@@ -46,3 +46,18 @@ def test_a_far_wander_is_lost_once_it_stops_getting_closer():
     assert p.flown_m > 4.0 * 20.0 + 5.0
     assert p.lost(len(path) * 0.25, max_detour=4.0, no_progress_s=30.0)
     assert not p.lost(len(path) * 0.25, max_detour=10.0, no_progress_s=30.0)
+
+
+def test_time_held_back_by_slow_maps_is_not_time_without_progress():
+    """A starved daemon crawls (the map cap): 40 s hovering that the maps held back do not
+    count; the same 40 s free to fly do."""
+    held = Progress(straight_m=20.0, best_m=20.0, best_s=0.0, last=(0.0, 0.0, -2.0))
+    free = Progress(straight_m=20.0, best_m=20.0, best_s=0.0, last=(0.0, 0.0, -2.0))
+    for k in range(1, 41):
+        held.update((0.0, 0.0, -2.0), GOAL, float(k), counts=False)
+        free.update((0.0, 0.0, -2.0), GOAL, float(k))
+    assert not held.lost(40.0, max_detour=4.0, no_progress_s=30.0)
+    assert free.lost(40.0, max_detour=4.0, no_progress_s=30.0)
+    for k in range(41, 72):  # free to fly again, and still no closer
+        held.update((0.0, 0.0, -2.0), GOAL, float(k))
+    assert held.lost(71.0, max_detour=4.0, no_progress_s=30.0)
