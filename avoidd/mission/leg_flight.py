@@ -122,7 +122,9 @@ class LegFlight:
             self._hold(here, now)
             return False
         assert leg.progress is not None
-        leg.progress.update(here, goal, now, counts=not self._held_by_maps(now))
+        # Flying a path slowed by its own maps is not being lost; waiting for a path is.
+        held = leg.follower is not None and self._held_by_maps(now)
+        leg.progress.update(here, goal, now, counts=not held)
         if leg.reached_s is None and leg.progress.lost(now, self.settings.max_detour,
                                                        self.settings.no_progress_s):
             self._give_up(leg, here, now, seq)
