@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from avoidd.clock import SAME_TIME_S
+
 _CELL_VOXELS = 2  # ground grid cell, in voxels
 _MIN_ALT_M = 0.3  # below: the floor, which would join every blob into one
 _MAX_ALT_M = 4.0
@@ -112,7 +114,7 @@ class _Track:
                 and t_s - self.t_changed_s <= _COAST_S)
 
     def is_candidate(self, t_s: float, res: float) -> bool:
-        return (t_s - self.t_changed_s < CANDIDATE_YOUNG_S and self.t_s >= t_s - 1e-9
+        return (t_s - self.t_changed_s < CANDIDATE_YOUNG_S and self.t_s >= t_s - SAME_TIME_S
                 and -self.lo[2] * res <= _CANDIDATE_TOP_M and not self.is_mover(t_s))
 
 

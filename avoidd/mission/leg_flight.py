@@ -155,13 +155,15 @@ class LegFlight:
         setpoint acts late, so the vehicle is a round trip further on than anything the
         daemon sees or sends assumes; `latency_budget_m` bounds that distance. Capped too
         on maps that are old or far apart (`_map_cap_m_s`), and while movers are about."""
-        return min(self.speed_m_s, self._link_cap_m_s(), self._map_cap_m_s(now),
-                   self._mover_cap_m_s)
+        return min(self._speed_but_maps_m_s(), self._map_cap_m_s(now))
+
+    def _speed_but_maps_m_s(self) -> float:
+        """The speed asked for under every cap but the maps'."""
+        return min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
 
     def _held_by_maps(self, now: float) -> bool:
         """The map cap is what limits the speed now (maps slow or old: a starved CPU)."""
-        return self._map_cap_m_s(now) < min(self.speed_m_s, self._link_cap_m_s(),
-                                            self._mover_cap_m_s)
+        return self._map_cap_m_s(now) < self._speed_but_maps_m_s()
 
     def _map_cap_m_s(self, now: float) -> float:
         """avoidd.mission.map_cap: the vehicle flies blind from the newest map's frame until
@@ -216,7 +218,7 @@ class LegFlight:
         blind = pace.blind_s(now)
         by_budget = map_speed_cap(blind, math.inf, self.settings.map_budget_m,
                                   self.settings.max_accel_m_s2)
-        others = min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
+        others = self._speed_but_maps_m_s()
         if not self._slow_map_told and by_budget < others:
             self._slow_map_told = True
             self.port.statustext(f"maps slow ({blind:.2f} s blind): speed "
