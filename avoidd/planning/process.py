@@ -148,8 +148,9 @@ class PlannerProcess:
     def cancel(self) -> None:
         self._send("cancel")
 
-    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
-        self._send("progress", reference, vehicle, velocity, now)
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float,
+                 yaw_rad: float | None = None) -> None:
+        self._send("progress", reference, vehicle, velocity, now, yaw_rad)
 
     def ready(self, now: float) -> bool:
         return not self._outbox.empty()
