@@ -7,6 +7,8 @@ stopping, and closes the link (the hypercorn pattern: a shutdown exception out o
 With `record_dir`, every received MAVLink chunk is logged there (the perception worker
 records the frames); the recorder only queues, so it can never stall or stop the flight.
 With `recording.flight_logs`, each flight (arm to disarm) also gets a tlog of its own.
+A recording also gets events.jsonl (what planning and the health check did), and at each
+landing (the disarm) a child process writes its report.html (`avoidd report`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import contextlib
 import functools
 import logging
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -30,6 +34,7 @@ from avoidd.mavlink.transport import Link, make_link
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
 from avoidd.planning.registry import planner_kind
+from avoidd.report.events import EventsFile
 from avoidd.safety.drop_notices import DropNotices
 from avoidd.sensing.recording import BackgroundTlogWriter
 from avoidd.settings_from_config import make_replanner, session_settings
@@ -51,7 +56,8 @@ class _Shutdown(Exception):
 class Daemon:
     def __init__(self, config: Config, link: Link | None = None,
                  notifier: Notifier | None = None, clock: Clock | None = None,
-                 record_dir: Path | None = None) -> None:
+                 record_dir: Path | None = None, config_path: str | None = None) -> None:
+        """`config_path`: the file `config` came from, for the report written at landing."""
         self.config = config
         self.clock = clock or Clock()
         # First: a signing key file that cannot be used (a ConfigError) and a folder that
@@ -62,6 +68,10 @@ class Daemon:
             own_component_id=config.link.component_id)
         if record_dir is not None and config.camera.source == "none":
             log.warning("camera.source is none: the recording holds MAVLink only")
+        self.record_dir, self.config_path = record_dir, config_path
+        self.events = None if record_dir is None else EventsFile(record_dir, self.clock.now)
+        self._landings = Landings()
+        self._report: subprocess.Popen | None = None
         rec = config.recording
         self.flight_logs = FlightLogs.for_daemon(
             rec.folder, rec.max_total_mb, time.time() - self.clock.now(),
@@ -81,7 +91,7 @@ class Daemon:
                         "and the vehicle holds", kind.name)
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
-                                   self.planner, session)
+                                   self.planner, session, observer=self.events)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
@@ -144,6 +154,8 @@ class Daemon:
                 self.planner.stop()
             if self.recorder is not None:
                 self.recorder.close()
+            if self.events is not None:
+                self.events.close()
             if self.flight_logs is not None:
                 self.flight_logs.close()
             log.info("avoidd stopped")
@@ -181,8 +193,28 @@ class Daemon:
         self.link.send(data)
 
     def _log_flight(self, data: bytes, now: float, sent: bool) -> None:
+        armed = self.companion.session.state.armed
         if self.flight_logs is not None:
-            self.flight_logs.observe(data, now, sent, self.companion.session.state.armed)
+            self.flight_logs.observe(data, now, sent, armed)
+        if self._landings.landed(armed) and self.record_dir is not None:
+            self._write_report()
+
+    def _write_report(self) -> None:
+        """`avoidd report` in a child at low priority, so the MAVLink loop never waits for
+        the replay; one at a time (a landing while one runs is covered by the next)."""
+        if self._report is not None and self._report.poll() is None:
+            log.info("landed: the previous flight report is still being written")
+            return
+        argv = [sys.executable, "-m", "avoidd", "report", str(self.record_dir), "--background"]
+        if self.config_path is not None:
+            argv += ["--config", self.config_path]
+        try:
+            self._report = subprocess.Popen(argv, stdin=subprocess.DEVNULL,
+                                            stdout=subprocess.DEVNULL)
+        except OSError as err:
+            log.warning("landed: the flight report was not started: %s", err)
+            return
+        log.info("landed: writing the flight report into %s", self.record_dir)
 
     async def _tick_loop(self) -> None:
         while True:
@@ -261,10 +293,21 @@ class Daemon:
             await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
 
 
+class Landings:
+    """Tells a landing (armed, then disarmed) from the armed states seen, one at a time."""
+
+    def __init__(self) -> None:
+        self._armed = False
+
+    def landed(self, armed: bool) -> bool:
+        was, self._armed = self._armed, armed
+        return was and not armed
+
+
 async def run_daemon(config: Config, record_dir: Path | None = None,
-                     duration_s: float | None = None) -> None:
+                     duration_s: float | None = None, config_path: str | None = None) -> None:
     """`avoidd run` (and `avoidd record`, which adds a folder and optionally a duration)."""
-    daemon = Daemon(config, record_dir=record_dir)
+    daemon = Daemon(config, record_dir=record_dir, config_path=config_path)
     daemon.install_signal_handlers()
     if duration_s is not None:
         asyncio.get_running_loop().call_later(duration_s, daemon.stop_requested.set)

@@ -1,5 +1,5 @@
-"""`avoidd` command line: run (and record) the daemon, replay a recording, the simulator, the
-demo, or check a config file.
+"""`avoidd` command line: run (and record) the daemon, replay or report a recording, the
+simulator, the demo, or check a config file.
 
 The drone installs avoidd without extras, so nothing here imports the simulator, open3d or
 matplotlib unless the subcommand that needs them runs: `sim` and `demo` get their options
@@ -57,7 +57,7 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     _setup_logging(args.log_level or config.logging.level)
     try:
-        asyncio.run(run_daemon(config, args.record, duration_s))
+        asyncio.run(run_daemon(config, args.record, duration_s, args.config))
     except ConfigError as err:  # the signing key file, read as the daemon starts
         print(f"avoidd: {err.with_source(args.config)}", file=sys.stderr)
         return 2
@@ -80,6 +80,42 @@ def _replay(args: argparse.Namespace) -> int:
         if not extra_missing(err):
             raise
         raise MissingExtra("replay --png", err) from err
+
+
+def _report(args: argparse.Namespace) -> int:
+    from avoidd.report.main import main
+
+    _setup_logging(args.log_level or "warning")
+    truth = None
+    if args.world is not None:
+        try:
+            truth = _world_clearance(args)
+        except ModuleNotFoundError as err:
+            if not extra_missing(err):
+                raise
+            raise MissingExtra("report --world", err) from err
+        if truth is None:
+            return 2
+    return main(args, truth)
+
+
+def _world_clearance(args: argparse.Namespace):
+    """The true world's clearance for `report --world` (the simulator's extra), or None
+    with the problem said."""
+    from avoidd.config import ConfigError, default_config, load_config
+    from avoidd.settings_from_config import airframe_half_m
+    from avoidd.sim.report_truth import true_clearance
+    from avoidd.sim.world import load_world
+    from avoidd.sim.world_file import WorldError
+
+    try:
+        world = load_world(args.world)
+        config = default_config() if args.config is None else load_config(args.config)
+    except (WorldError, ConfigError, OSError) as err:
+        print(f"avoidd report: {err}", file=sys.stderr)
+        return None
+    half = airframe_half_m(config)
+    return lambda rec: true_clearance(rec, world, half)
 
 
 def _check_config(args: argparse.Namespace) -> int:
@@ -184,6 +220,21 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     replay.add_argument("--png", type=Path, metavar="OUT.png",
                         help="also draw the occupied voxels from above into OUT.png")
     replay.set_defaults(func=_replay)
+
+    report = add("report", "write a flight report (one self-contained HTML page) from a "
+                 "recording: track over the map, altitude, speed, holds, replans, clearance, "
+                 "mission items, STATUSTEXTs")
+    report.add_argument("folder", type=Path, help="recording folder (from avoidd record)")
+    report.add_argument("--config", help="YAML configuration (default: built-in defaults); "
+                        "use the one the flight was recorded with")
+    report.add_argument("--out", type=Path, metavar="FILE.html",
+                        help="where to write the page (default: FOLDER/report.html)")
+    report.add_argument("--world", type=Path, metavar="WORLD.yaml",
+                        help="the simulator's world the flight was flown in: adds the "
+                        "clearance to the true world (needs the 'sim' extra)")
+    report.add_argument("--background", action="store_true",
+                        help="run at a lower priority (the daemon's report after landing)")
+    report.set_defaults(func=_report)
 
     check = add("check-config", "validate a configuration file and exit")
     check.add_argument("file")

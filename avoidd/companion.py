@@ -75,6 +75,7 @@ class Companion:
         starts, so a bad signing key file stops start-up, and reads that file once).
         `observer`: told what planning did in flight (the simulator's reports keep it)."""
         self.config = config
+        self.observer = observer
         self.session = CompanionSession(session or session_settings(config), now)
         self.planning = planning or InlinePlanning(make_replanner(config))
         self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
@@ -254,6 +255,8 @@ class Companion:
         text = self._monitor.update(health)
         if text is not None and self.session.link_up:
             self.session.statustext(text, health.severity)
+        if text is not None and self.observer is not None:
+            self.observer.on_health(now, health.action.value, health.reasons)
         if health.restart_planner and now >= self._restart_after_s:
             restart = getattr(self.planning, "restart", None)
             if restart is not None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,10 +75,16 @@ def _chunks(messages: Iterable[tuple[float, bytes]]) -> Iterator[tuple[float, by
         yield t_chunk, b"".join(parts)
 
 
-def replay_recording(folder: Path, config: Config) -> ReplayResult:
+# After each frame: the pipeline, the frame's time, the newest pose's position (None yet).
+FrameHook = Callable[[PerceptionPipeline, float, "tuple[float, float, float] | None"], None]
+
+
+def replay_recording(folder: Path, config: Config,
+                     after_frame: FrameHook | None = None) -> ReplayResult:
     """Replay `folder` with `config`'s mount, filters and map; RecordingError or FrameError
     when the folder is not a usable recording (a half-written last line or message, as a
-    crash leaves, is skipped)."""
+    crash leaves, is skipped). `after_frame` sees the map as it was after each frame (the
+    report samples it)."""
     folder = Path(folder)
     source = ReplaySource(folder)
     source.open()
@@ -114,6 +120,8 @@ def replay_recording(folder: Path, config: Config) -> ReplayResult:
         feed_until(frame.t_s)
         now = max(now, frame.t_s)
         pending.offer(frame, now)
+        if after_frame is not None:
+            after_frame(pipeline, frame.t_s, poses[-1].position_ned if poses else None)
     feed_until(math.inf)
     pending.offer(None, math.inf)  # the recording is over: place the last frame as it is
     track = np.array([p.position_ned for p in poses], float).reshape(-1, 3)

@@ -1,7 +1,7 @@
 """What the mission flies through and reports to: the vehicle (`AutopilotPort`, the MAVLink
 session in the daemon, a fake in tests) and, optionally, whoever keeps a record of the
-flight (`FlightObserver`, the simulator's reports; the daemon keeps none, so nothing grows
-for its life)."""
+flight (`FlightObserver`, the simulator's reports, a recording's events.jsonl; the daemon
+keeps none in memory, so nothing grows for its life)."""
 
 from __future__ import annotations
 
@@ -44,6 +44,10 @@ class FlightObserver(Protocol):
 
     def on_failure(self, now: float, failed: PlanFailed) -> None:
         """Planning found no path."""
+
+    def on_health(self, now: float, action: str, reasons: tuple[str, ...]) -> None:
+        """The health verdict's reasons changed: `action` ("ok", "hold", "stop") and every
+        reason, most severe first (the STATUSTEXT shows only as many as fit)."""
 
 
 def has_pose(state: VehicleState) -> bool:

@@ -21,6 +21,7 @@ class FlightLog:
     latencies_s: list[float] = field(default_factory=list)
     brake_latencies_s: list[float] = field(default_factory=list)
     brakes_s: list[float] = field(default_factory=list)  # when each brake came
+    health: list[tuple[float, str, tuple[str, ...]]] = field(default_factory=list)
 
     def on_path(self, now: float, points: tuple[NED, ...], reason: str,
                 replan: bool) -> None:
@@ -37,3 +38,6 @@ class FlightLog:
 
     def on_failure(self, now: float, failed: PlanFailed) -> None:
         self.failures += 1
+
+    def on_health(self, now: float, action: str, reasons: tuple[str, ...]) -> None:
+        self.health.append((now, action, reasons))

@@ -112,6 +112,12 @@ class Harness:
         self._peers.append(_Attached(peer, channel, up or Pipe(), down or Pipe()))
         return channel
 
+    def replace(self, peer: Peer, by: Peer) -> None:
+        """`by` takes `peer`'s place on its link (a wrapper that also records it)."""
+        for attached in self._peers:
+            if attached.peer is peer:
+                attached.peer = by
+
     def detach(self, peer: Peer) -> None:
         for attached in list(self._peers):
             if attached.peer is peer:
