@@ -196,7 +196,8 @@ class Daemon:
         armed = self.companion.session.state.armed
         if self.flight_logs is not None:
             self.flight_logs.observe(data, now, sent, armed)
-        if self._landings.landed(armed) and self.record_dir is not None:
+        landed = self._landings.landed(armed, self.companion.session.state.landed)
+        if landed and self.record_dir is not None:
             self._write_report()
 
     def _write_report(self) -> None:
@@ -294,14 +295,21 @@ class Daemon:
 
 
 class Landings:
-    """Tells a landing (armed, then disarmed) from the armed states seen, one at a time."""
+    """Tells a landing from the states seen one at a time: armed, then disarmed on the
+    ground (EXTENDED_SYS_STATE). A disarm reported in flight is none until the autopilot
+    says it is down: the report's replay must not take the CPU from a flight."""
 
     def __init__(self) -> None:
-        self._armed = False
+        self._flying = False
 
-    def landed(self, armed: bool) -> bool:
-        was, self._armed = self._armed, armed
-        return was and not armed
+    def landed(self, armed: bool, on_ground: bool) -> bool:
+        if armed:
+            self._flying = True
+            return False
+        if self._flying and on_ground:
+            self._flying = False
+            return True
+        return False
 
 
 async def run_daemon(config: Config, record_dir: Path | None = None,

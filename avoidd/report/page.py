@@ -130,7 +130,9 @@ def _health(fig: ReportFigures, t0: float) -> str:
     rows = [[_f(h.start_s - t0, 1), _f(h.duration_s(fig.last_s), 1)
              + ("" if h.end_s is not None else " (still on)"), escape(h.action),
              escape(", ".join(h.reasons))] for h in fig.holds]
-    body = timeline(_bands(fig, t0), x_range, "time (s)")
+    armed = [Band(a - t0, b - t0, "#cfe8cf", "armed") for a, b in fig.flights]
+    body = timeline(armed + _bands(fig, t0), x_range, "time (s)") + (
+        '<p class="note">Green: armed; amber: holding; red: streaming stopped.</p>')
     if rows:
         body += _table(["start (s)", "lasted (s)", "action", "reasons"], rows, {0, 1})
     else:
@@ -191,7 +193,9 @@ def _mission(fig: ReportFigures) -> str:
         if p.target_ned is None:
             return "-"
         n, e, d = p.target_ned
-        return f"N {_f(n, 1)} E {_f(e, 1)}, {_f(-d, 1)} m up"
+        up = f"{_f(-d, 1)} m up"
+        return up if not (math.isfinite(n) and math.isfinite(e)) else \
+            f"N {_f(n, 1)} E {_f(e, 1)}, {up}"
 
     rows = [[str(p.seq), escape(p.kind), where(p) if p.target_ned or p.kind != "land"
              else "where the vehicle is", _f(p.closest_m),

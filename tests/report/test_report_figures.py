@@ -195,14 +195,17 @@ def test_nice_ticks(lo, hi, ticks):
     assert nice_ticks(lo, hi) == pytest.approx(ticks)
 
 
-@pytest.mark.parametrize(("armed", "landings"), [
-    ([False, True, True, False, False], [3]),
-    ([True, False, True, False], [1, 3]),
-    ([False, False], []),
+@pytest.mark.parametrize(("states", "landings"), [
+    # (armed, on the ground) as the daemon sees them
+    ([(False, True), (True, True), (True, False), (False, True), (False, True)], [3]),
+    ([(True, False), (False, True), (True, False), (False, True)], [1, 3]),
+    # a disarm reported in flight: a landing only once the autopilot says it is down
+    ([(True, False), (False, False), (False, False), (False, True)], [3]),
+    ([(False, True), (False, True)], []),
 ])
-def test_a_landing_is_an_armed_vehicle_disarming(armed, landings):
+def test_a_landing_is_an_armed_vehicle_disarmed_on_the_ground(states, landings):
     seen = Landings()
-    assert [i for i, a in enumerate(armed) if seen.landed(a)] == landings
+    assert [i for i, s in enumerate(states) if seen.landed(*s)] == landings
 
 
 def test_the_page_has_every_section_and_fetches_nothing():
