@@ -14,7 +14,8 @@ from html import escape
 
 import numpy as np
 
-__all__ = ["Band", "Marker", "Series", "line_chart", "nice_ticks", "plan_view", "timeline"]
+__all__ = ["Band", "Marker", "Series", "line_chart", "nice_ticks", "plan_view", "timeline",
+           "top_columns"]
 
 _FONT = 'font-family="sans-serif" font-size="11"'
 _PAD_L, _PAD_R, _PAD_T, _PAD_B = 52, 12, 10, 34
@@ -193,6 +194,18 @@ class Marker:
     title: str = ""
 
 
+def top_columns(voxels_ned: np.ndarray, resolution_m: float) -> np.ndarray:
+    """(C, 3) north, east and the highest height of each occupied column: seen from above
+    only the top of a column shows, and a wall costs one square, not one per voxel."""
+    keys = np.floor(voxels_ned[:, :2] / resolution_m).astype(np.int64)
+    heights = -voxels_ned[:, 2]
+    order = np.lexsort((-heights, keys[:, 1], keys[:, 0]))  # each column's highest first
+    keys, heights = keys[order], heights[order]
+    first = np.ones(len(keys), bool)
+    first[1:] = np.any(keys[1:] != keys[:-1], axis=1)
+    return np.column_stack([(keys[first] + 0.5) * resolution_m, heights[first]])
+
+
 def plan_view(track_ne: np.ndarray, voxels_ned: np.ndarray, resolution_m: float,
               markers: Sequence[Marker] = (), size: int = 620,
               extra_tracks: Sequence[tuple[np.ndarray, str, str]] = ()) -> str:
@@ -223,11 +236,11 @@ def plan_view(track_ne: np.ndarray, voxels_ned: np.ndarray, resolution_m: float,
     out += _frame(axes, "east (m)", "north (m)")
     if len(voxels):
         side = max(resolution_m * scale, 1.0)
-        heights = -voxels[:, 2]
+        columns = top_columns(voxels, resolution_m)
+        heights = columns[:, 2]
         lo, hi = float(heights.min()), float(heights.max())
-        order = np.argsort(heights, kind="stable")  # seen from above: the highest drawn last
         cells = []
-        for n, e, h in zip(voxels[order, 0], voxels[order, 1], heights[order]):
+        for n, e, h in columns:
             shade = 200 - int(150 * (h - lo) / (hi - lo)) if hi > lo else 120
             cells.append(f'<rect x="{axes.px(e) - side / 2:.1f}" y="{axes.py(n) - side / 2:.1f}"'
                          f' width="{side:.1f}" height="{side:.1f}" '

@@ -17,7 +17,7 @@ from avoidd.report.figures import Hold, Replan, figures, holds_of, item_passes, 
 from avoidd.report.flight import MapTrace, read_flight
 from avoidd.report.main import MapSampler, nearest_clearance
 from avoidd.report.page import render_page
-from avoidd.report.svg import nice_ticks
+from avoidd.report.svg import nice_ticks, top_columns
 
 AP = Codec(1, 1)
 GCS = Codec(255, 190)
@@ -218,3 +218,10 @@ def test_the_page_has_every_section_and_fetches_nothing():
     assert "camera lost &lt;b&gt;" in page and "test &lt;flight&gt;" in page
     assert not re.search(r"https?:|//[a-z]|\ssrc=|<link|@import", page)
     assert page.count("<svg") == 5
+
+
+def test_the_plan_draws_one_square_per_column_at_its_highest():
+    voxels = np.array([[1.05, 2.05, -0.55], [1.05, 2.05, -1.95], [1.05, 2.05, -1.05],
+                       [1.15, 2.05, -0.45]])
+    assert top_columns(voxels, 0.1) == pytest.approx(np.array([[1.05, 2.05, 1.95],
+                                                            [1.15, 2.05, 0.45]]))

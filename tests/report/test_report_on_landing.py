@@ -1,6 +1,6 @@
 """The daemon writes the flight report itself when the vehicle lands: `avoidd run --record`
-against the simulator over UDP, a take-off and a landing, then report.html appears in the
-recording folder without anyone asking (a take-off, 2 m north, a landing)."""
+against the simulator over UDP flies a take-off, 2 m north and a landing, and report.html
+appears in the recording folder without anyone asking."""
 
 from __future__ import annotations
 
