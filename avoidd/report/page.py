@@ -23,6 +23,7 @@ from avoidd.report.svg import Band, Marker, Series, line_chart, plan_view, timel
 
 __all__ = ["render_page"]
 
+MAX_PATHS = 200  # planned paths drawn on the plan, the latest
 _HOLD_COLOUR = {"hold": "#f0a020", "stop": "#d62728"}
 _SEVERITY = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
 _STYLE = """
@@ -98,10 +99,17 @@ def _plan(rec: FlightRecord, fig: ReportFigures, true_track: bool) -> str:
         d, _, where = fig.map_closest
         markers.append(Marker(where[0], where[1], f"{d:.2f} m", "#9467bd",
                               "closest approach to the mapped obstacles"))
-    extra = [(rec.true_track[:, 1:3], "#2ca02c", "true track")] if true_track else []
+    paths = [e for e in rec.events if e.get("kind") == "path" and e.get("points")]
+    extra = [(np.asarray(e["points"], float)[:, :2], "#ff7f0e" if e.get("replan") else "#8fb8de",
+              f"{'replan' if e.get('replan') else 'path'} at {e['t_s'] - rec.first_s:.1f} s: "
+              f"{e.get('reason', '')}") for e in paths[-MAX_PATHS:]]
+    if true_track:
+        extra.append((rec.true_track[:, 1:3], "#2ca02c", "true track"))
     note = ("Grey squares: every voxel the map held occupied at some time (darker: higher; "
             "the ground at take-off height left out). Red: the track (LOCAL_POSITION_NED)"
-            + ("; green dashes: the simulator's true track" if extra else "")
+            + ("; green dashes: the simulator's true track" if true_track else "")
+            + ". Dashes: the paths planned (light blue), the replans (orange)"
+            + (f", the last {MAX_PATHS} of {len(paths)}" if len(paths) > MAX_PATHS else "")
             + ". Blue circles: mission items.")
     if rec.map is None:
         note += " No map: the recording holds no depth frames."

@@ -136,12 +136,15 @@ def _frame(axes: _Axes, x_label: str, y_label: str) -> list[str]:
 def _legend(series: Sequence[Series], width: int) -> list[str]:
     out, x = [], width - _PAD_R - 8
     for s in reversed(series):
-        text_w = 6.5 * len(s.label)
+        text_w = 7.0 * len(s.label)  # 11 px sans-serif: about 6 to 7 px a character
         x -= text_w + 26
         dash = ' stroke-dasharray="5,3"' if s.dashed else ""
         out.append(f'<line x1="{x:.0f}" y1="{_PAD_T + 12}" x2="{x + 18:.0f}" '
                    f'y2="{_PAD_T + 12}" stroke="{s.colour}" stroke-width="2"{dash}/>')
         out.append(f'<text x="{x + 22:.0f}" y="{_PAD_T + 16}" {_FONT}>{escape(s.label)}</text>')
+    if out:  # behind the entries, so a line under the legend does not cross its text
+        out.insert(0, f'<rect x="{x - 4:.0f}" y="{_PAD_T + 3}" width="{width - _PAD_R - x:.0f}" '
+                      f'height="18" fill="white" opacity="0.8"/>')
     return out
 
 

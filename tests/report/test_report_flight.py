@@ -5,6 +5,7 @@ flight itself: its sections, its numbers, and that it fetches nothing."""
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import shutil
@@ -166,7 +167,8 @@ def test_the_clearances_match_the_map_and_the_true_world(reported):
 
 def test_the_statustexts_are_those_avoidd_sent(reported):
     flight, _, page, _, _ = reported
-    texts = re.findall(r"<td>avoidd</td><td>\w+</td><td>(.*?)</td>", page)
+    texts = [html.unescape(t) for t in
+             re.findall(r"<td>avoidd</td><td>\w+</td><td>(.*?)</td>", page)]
     assert "avoidd: mission finished" in texts
     assert set(texts) <= set(flight.texts())  # the ground station got each of them
 
