@@ -13,6 +13,7 @@ import pytest
 from avoidd.app import Landings
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import Codec, mavlink
+from avoidd.report.events import EVENTS, EventsFile, read_events
 from avoidd.report.figures import Hold, Replan, figures, holds_of, item_passes, replans_of
 from avoidd.report.flight import MapTrace, read_flight
 from avoidd.report.main import MapSampler, nearest_clearance
@@ -225,3 +226,17 @@ def test_the_plan_draws_one_square_per_column_at_its_highest():
                        [1.15, 2.05, -0.45]])
     assert top_columns(voxels, 0.1) == pytest.approx(np.array([[1.05, 2.05, 1.95],
                                                             [1.15, 2.05, 0.45]]))
+
+
+def test_events_read_back_in_order_skipping_a_half_written_last_line(tmp_path):
+    events = EventsFile(tmp_path, clock=lambda: 7.5)
+    events.on_health(1.0, "hold", ("camera lost 0.31 s", "map stale 5.0 s"))
+    events.on_replan_flown(0.12)
+    events.close()
+    with open(tmp_path / EVENTS, "a") as f:
+        f.write('{"t_s": 9.0, "kind": "br')  # the crash came mid-line
+    assert read_events(tmp_path) == [
+        {"t_s": 1.0, "kind": "health", "action": "hold",
+         "reasons": ["camera lost 0.31 s", "map stale 5.0 s"]},
+        {"t_s": 7.5, "kind": "replan_flown", "latency_s": 0.12}]
+    assert read_events(tmp_path / "elsewhere") == []
