@@ -205,3 +205,12 @@ def test_the_command_line_says_what_is_wrong_in_one_line(tmp_path, capsys, args,
     err = capsys.readouterr().err
     assert problem in err and len(err.strip().splitlines()) == 1
 
+
+
+def test_a_recording_that_never_heard_the_autopilot_still_gets_a_page(tmp_path):
+    folder = tmp_path / "silent"
+    folder.mkdir()
+    (folder / "mavlink.tlog").write_bytes(b"")
+    page = write_report(folder, default_config()).read_text()
+    assert 'id="summary"' in page and "no mission download in the recording" in page
+    assert "The recording has no events.jsonl" in page
