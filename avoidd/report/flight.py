@@ -1,8 +1,9 @@
 """A recorded flight as plain data: what the report shows, read from the tlog's messages and
 the daemon's events, with no I/O (`read_flight` takes messages already decoded).
 
-Only the autopilot's messages make the track, the armed and mode history and the mission:
-a ground station behind the same router may send HEARTBEATs and missions of its own.
+Only the autopilot's messages (the source of the first vehicle HEARTBEAT) make the track,
+the armed and mode history and the mission: a ground station behind the same router may
+send HEARTBEATs of its own and upload missions the daemon overhears.
 """
 
 from __future__ import annotations
@@ -98,10 +99,9 @@ class _Mission:
                 self.complete = [self.items[s] for s in sorted(self.items)]
 
 
-def _autopilot(msg: MAVLinkMessage) -> bool:
-    if msg.get_type() != "HEARTBEAT":
-        return True
-    return msg.type not in _NOT_A_VEHICLE and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+def _autopilot(heartbeat: MAVLinkMessage) -> bool:
+    return heartbeat.type not in _NOT_A_VEHICLE and \
+        heartbeat.autopilot != mavlink.MAV_AUTOPILOT_INVALID
 
 
 def read_flight(messages: Iterable[tuple[float, MAVLinkMessage, bool]],
@@ -115,6 +115,7 @@ def read_flight(messages: Iterable[tuple[float, MAVLinkMessage, bool]],
     last_boot_ms = None
     mission = _Mission()
     first = None
+    autopilot: tuple[int, int] | None = None
     for t_s, msg, ours in messages:
         first = t_s if first is None else first
         rec.last_s = t_s
@@ -122,7 +123,12 @@ def read_flight(messages: Iterable[tuple[float, MAVLinkMessage, bool]],
         if kind == "STATUSTEXT":
             rec.texts.append(Text(t_s, msg.severity, msg.text, ours))
             continue
-        if ours or not _autopilot(msg):
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        if ours:
+            continue
+        if autopilot is None and kind == "HEARTBEAT" and _autopilot(msg):
+            autopilot = source  # the first vehicle heard: only its messages count
+        if source != autopilot:
             continue
         if kind == "HEARTBEAT":
             armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)

@@ -22,6 +22,8 @@ from avoidd.report.svg import nice_ticks, top_columns
 
 AP = Codec(1, 1)
 GCS = Codec(255, 190)
+OURS = Codec(1, 197)
+READER = Codec(0, 0)
 ORIGIN = GeoPoint(45.0, 7.0, 200.0)
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
@@ -52,23 +54,32 @@ def _geo(msg_kind: str):
 
 def _flight_messages():
     """Ground, arm, take off to 2 m, fly 10 m north at 2 m/s, land, disarm; a ground
-    station's HEARTBEAT (disarmed, another mode) and its STATUSTEXT interleaved."""
-    wp = mavlink.MAV_CMD_NAV_WAYPOINT
-    out = [(0.0, _hb(AP, False, 0), False), (0.1, _geo("origin"), False),
-           (0.1, _geo("home"), False),
-           (0.2, AP.mav.mission_count_encode(0, 0, 4, mavlink.MAV_MISSION_TYPE_MISSION), False),
-           (0.3, _item(0, wp), False), (0.3, _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, alt=2.0), False),
-           (0.3, _item(2, wp, 10.0, 0.0, 2.0), False),
-           (0.3, _item(3, mavlink.MAV_CMD_NAV_LAND), False),
-           (1.0, _hb(AP, True), False), (1.0, _hb(GCS, False, 6, mavlink.MAV_TYPE_GCS), False)]
-    for k in range(21):  # 0..10 s at 2 Hz: 2 m up, north 0 -> 10 m (each 0.5 s 0.5 m)
+    station's HEARTBEAT (disarmed, another mode), STATUSTEXT and upload interleaved. Each
+    message as read from a tlog: packed by its sender, decoded."""
+    wp, mission = mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_MISSION_TYPE_MISSION
+    ap = [(0.0, _hb(AP, False, 0)), (0.1, _geo("origin")), (0.1, _geo("home")),
+          (0.2, AP.mav.mission_count_encode(0, 0, 4, mission)), (0.3, _item(0, wp)),
+          (0.3, _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, alt=2.0)),
+          (0.3, _item(2, wp, 10.0, 0.0, 2.0)), (0.3, _item(3, mavlink.MAV_CMD_NAV_LAND)),
+          (1.0, _hb(AP, True))]
+    for k in range(21):  # 1..11 s at 2 Hz: 2 m up, north 0 -> 10 m (each 0.5 s 0.5 m)
         t = 1.0 + 0.5 * k
-        out.append((t, _pos(1000 + 500 * k, 0.5 * k, 0.0, -2.0, 1.0), False))
-        out.append((t, _pos(1000 + 500 * k, 0.5 * k, 0.0, -2.0, 1.0), False))  # repeated
-    out.append((5.0, AP.mav.statustext_encode(6, b"avoidd: item 1: take-off"), True))
-    out.append((6.0, GCS.mav.statustext_encode(4, b"hello from the GCS"), False))
-    out.append((12.0, _hb(AP, False, 9), False))
-    return out
+        ap.append((t, _pos(1000 + 500 * k, 0.5 * k, 0.0, -2.0, 1.0)))
+        ap.append((t, _pos(1000 + 500 * k, 0.5 * k, 0.0, -2.0, 1.0)))  # repeated
+    ap.append((12.0, _hb(AP, False, 9)))
+    gcs = [(1.0, _hb(GCS, False, 6, mavlink.MAV_TYPE_GCS)),
+           (6.0, GCS.mav.statustext_encode(4, b"hello from the GCS")),
+           # an upload overheard, and a stray position: not the autopilot's
+           (1.5, GCS.mav.mission_count_encode(1, 1, 2, mission)),
+           (1.5, GCS.mav.local_position_ned_encode(9, 99.0, 0, 0, 0, 0, 0))]
+    ours = [(5.0, OURS.mav.statustext_encode(6, b"avoidd: item 1: take-off"))]
+    out = [(t, _wire(AP, m), False) for t, m in ap] + \
+        [(t, _wire(GCS, m), False) for t, m in gcs] + [(t, _wire(OURS, m), True) for t, m in ours]
+    return sorted(out, key=lambda e: e[0])
+
+
+def _wire(sender: Codec, msg):
+    return READER.decode(msg.pack(sender.mav))[0]
 
 
 def test_a_recording_reads_into_the_autopilots_track_states_mission_and_texts():
