@@ -8,7 +8,7 @@ With `record_dir`, every received MAVLink chunk is logged there (the perception 
 records the frames); the recorder only queues, so it can never stall or stop the flight.
 With `recording.flight_logs`, each flight (arm to disarm) also gets a tlog of its own.
 A recording also gets events.jsonl (what planning and the health check did), and at each
-landing (the disarm) a child process writes its report.html (`avoidd report`).
+landing (a disarm on the ground) a child process writes its report.html (`avoidd report`).
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class Daemon:
         self.record_dir, self.config_path = record_dir, config_path
         self.events = None if record_dir is None else EventsFile(record_dir, self.clock.now)
         self._landings = Landings()
-        self._report: subprocess.Popen | None = None
+        self.report_process: subprocess.Popen | None = None
         rec = config.recording
         self.flight_logs = FlightLogs.for_daemon(
             rec.folder, rec.max_total_mb, time.time() - self.clock.now(),
@@ -203,15 +203,15 @@ class Daemon:
     def _write_report(self) -> None:
         """`avoidd report` in a child at low priority, so the MAVLink loop never waits for
         the replay; one at a time (a landing while one runs is covered by the next)."""
-        if self._report is not None and self._report.poll() is None:
+        if self.report_process is not None and self.report_process.poll() is None:
             log.info("landed: the previous flight report is still being written")
             return
         argv = [sys.executable, "-m", "avoidd", "report", str(self.record_dir), "--background"]
         if self.config_path is not None:
             argv += ["--config", self.config_path]
         try:
-            self._report = subprocess.Popen(argv, stdin=subprocess.DEVNULL,
-                                            stdout=subprocess.DEVNULL)
+            self.report_process = subprocess.Popen(argv, stdin=subprocess.DEVNULL,
+                                                   stdout=subprocess.DEVNULL)
         except OSError as err:
             log.warning("landed: the flight report was not started: %s", err)
             return

@@ -94,9 +94,9 @@ def test_the_report_is_written_when_the_vehicle_lands(tmp_path: Path):
             assert not (folder / REPORT).exists()
             await _wait(lambda: not gcs.vehicle_armed, 40, "landing")
             await _wait(lambda: (folder / REPORT).exists(), 60, "report after landing")
-            assert daemon._report is not None
-            await asyncio.to_thread(daemon._report.wait, 10)
-            assert daemon._report.returncode == 0
+            assert daemon.report_process is not None
+            await asyncio.to_thread(daemon.report_process.wait, 10)
+            assert daemon.report_process.returncode == 0
         finally:
             daemon.stop_requested.set()
             await run
