@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +24,7 @@ from avoidd.mapping.snapshot import MapSnapshot
 from avoidd.mavlink.timesync import TimeSync
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseSample
+from avoidd.progress import Progress
 from avoidd.sensing.frame import FrameError
 from avoidd.sensing.recording import RecordingError, read_tlog
 from avoidd.sensing.replay_source import ReplaySource
@@ -75,10 +76,11 @@ def _chunks(messages: Iterable[tuple[float, bytes]]) -> Iterator[tuple[float, by
         yield t_chunk, b"".join(parts)
 
 
-def replay_recording(folder: Path, config: Config) -> ReplayResult:
+def replay_recording(folder: Path, config: Config,
+                     on_frame: Callable[[int, int], None] | None = None) -> ReplayResult:
     """Replay `folder` with `config`'s mount, filters and map; RecordingError or FrameError
     when the folder is not a usable recording (a half-written last line or message, as a
-    crash leaves, is skipped)."""
+    crash leaves, is skipped). `on_frame(done, total)` after each frame: progress."""
     folder = Path(folder)
     source = ReplaySource(folder)
     source.open()
@@ -114,6 +116,8 @@ def replay_recording(folder: Path, config: Config) -> ReplayResult:
         feed_until(frame.t_s)
         now = max(now, frame.t_s)
         pending.offer(frame, now)
+        if on_frame is not None:
+            on_frame(frames, len(source))
     feed_until(math.inf)
     pending.offer(None, math.inf)  # the recording is over: place the last frame as it is
     track = np.array([p.position_ned for p in poses], float).reshape(-1, 3)
@@ -166,7 +170,11 @@ def main(args: argparse.Namespace) -> int:
     """`avoidd replay DIR [--config FILE] [--png OUT.png]`: 0, or 2 with the problem."""
     try:
         config = default_config() if args.config is None else load_config(args.config)
-        result = replay_recording(args.folder, config)
+        bar = Progress("frames")
+        try:
+            result = replay_recording(args.folder, config, bar.update)
+        finally:
+            bar.close()
     except (ConfigError, RecordingError, FrameError) as err:
         print(f"avoidd replay: {err}", file=sys.stderr)
         return 2

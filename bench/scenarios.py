@@ -36,6 +36,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.config import Config, load_config  # noqa: E402
+from avoidd.progress import progress  # noqa: E402
 from avoidd.sim.scenario import (  # noqa: E402
     WORLDS,
     RunResult,
@@ -148,7 +149,7 @@ def main() -> int:
         args.jobs = (os.cpu_count() or 1) if args.quick else 1
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = []
-        for r in pool.map(_run, jobs):
+        for r in progress(pool.map(_run, jobs), len(jobs), "flights"):
             results.append(r)
             row = _row(r)
             print(f"  {row['world']:<20} seed {row['seed']:>2} {row['mode']:<6} "

@@ -213,10 +213,16 @@ def copy_of(flight, tmp_path) -> Path:
 def test_replay_cli_prints_the_stats_and_draws_the_map(copy_of, tmp_path, capsys):
     png = tmp_path / "map.png"
     assert cli_main(["replay", str(copy_of), "--png", str(png)]) == 0
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     for word in ("frames:", "mapped", "no pose", "empty", "median", "p95", "leaves"):
         assert word in out, out
     assert png.read_bytes().startswith(b"\x89PNG")
+    # Progress goes to stderr, plain lines off a terminal, and ends with every frame done.
+    read = int(out.split("frames: ")[1].split()[0])
+    last = captured.err.strip().splitlines()[-1]
+    assert last.startswith(f"frames {read}/{read} (100 %)") and last.endswith("done"), last
+    assert "\r" not in captured.err
 
 
 def test_replay_cli_names_a_garbage_line_in_the_frame_index(copy_of, capsys):
