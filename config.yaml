@@ -352,6 +352,18 @@ recording:
   # autopilot streams more); one flight alone over the cap stops being logged there.
   max_total_mb: 1000.0
 
+gcs:
+  # What the ground station sees of avoidd and may tune (see the README, "From the ground
+  # station"). NAMED_VALUE_FLOAT messages per second, 0..2; 0 = off. Each time five values
+  # go (clearance, state, speed cap and its reason, map age): 150 bytes, 3 % of a 57600-baud
+  # radio at 1 Hz.
+  named_value_rate_hz: 1.0
+  # Absolute path, or "" = not kept: where the values a GCS sets as parameters of avoidd's
+  # component (AVD_CRUISE_SPD, AVD_MAP_BUDGET, AVD_MARGIN) are kept. It is read after this
+  # file, so they win over it; it may hold only those three settings. avoidd.service may
+  # write only under /var/lib/avoidd.
+  params_file: "/var/lib/avoidd/params.yaml"
+
 logging:
   # Least severe level logged to stderr (the journal under systemd):
   # debug, info, warning or error.

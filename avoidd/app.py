@@ -225,6 +225,7 @@ class Daemon:
                     log.warning("%s", line)
             if report is not None:
                 self._map_t_s = report.t_s
+                self.companion.on_clearance(report.clearance_m)
             if report is not None and self.planner is not None:
                 self.planner.submit_map(report.map, now)
             if report is not None and now >= next_log:

@@ -12,6 +12,7 @@ from typing import Protocol
 
 from avoidd.cadence import Cadence
 from avoidd.config import Config
+from avoidd.gcs_state import CapReason, GcsState, named_value_messages, planner_state
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.fence import FENCE_PARAMS, autopilot_fence
@@ -100,6 +101,10 @@ class Companion:
         self._map_cadence = Cadence()
         self._restart_after_s = -math.inf
         self._reselect: bool | None = None  # None until the first HEARTBEAT (see _first_look)
+        self._clearance_m: float | None = None
+        rate = config.gcs.named_value_rate_hz
+        self._values_period_s = math.inf if rate <= 0 else 1.0 / rate
+        self._next_values_s = now
 
     @property
     def link_up(self) -> bool:
@@ -152,9 +157,30 @@ class Companion:
             # News this tick left waiting is not collected by ticking again (the sequencer
             # polls planning only while flying a leg): it waits for the next due tick.
             self._news_left = self.planning.ready(now)
+        self._send_values(now)
         out = self.session.poll(now)
         self._handle_events(now)
         return out
+
+    def _send_values(self, now: float) -> None:
+        """The GCS's NAMED_VALUE_FLOATs (avoidd.gcs_state), once a period while linked."""
+        if not self.session.link_up or now < self._next_values_s:
+            return
+        self._next_values_s = max(self._next_values_s + self._values_period_s, now)
+        for msg in named_value_messages(self.gcs_state(now), self.session.boot_ms(now)):
+            self.session.send(msg)
+
+    def gcs_state(self, now: float) -> GcsState:
+        """What avoidd is doing, as the GCS is told it."""
+        flight = self.sequencer.flight
+        speed, why = flight.speed_limit(now)
+        failsafe = self.health is not None and self.health.action is Action.HOLD
+        state = planner_state(self.sequencer.phase.value, failsafe, flight.leg_state,
+                              self.sequencer.taking_off)
+        return GcsState(
+            clearance_m=self._clearance_m, state=state, speed_cap_m_s=speed,
+            cap_reason=CapReason[why.upper()],
+            map_age_s=None if self._map_t_s is None else max(0.0, now - self._map_t_s))
 
     def next_deadline(self) -> float:
         return self._next_tick_s
@@ -209,6 +235,10 @@ class Companion:
         self._map_t_s = map_t_s
         self._frame_cadence.seen(frame_t_s)
         self._map_cadence.seen(map_t_s)
+
+    def on_clearance(self, clearance_m: float | None) -> None:
+        """Perception's distance to the nearest mapped obstacle (inf: none near)."""
+        self._clearance_m = clearance_m
 
     def on_obstacle_sectors(self, sectors: ObstacleSectors) -> None:
         """The backstop: OBSTACLE_DISTANCE for the autopilot's own proximity avoidance."""

@@ -34,6 +34,8 @@ __all__ = [
     "MapConfig",
     "PerceptionConfig",
     "ConfigError",
+    "GCS_TUNABLE",
+    "GcsConfig",
     "GuidanceConfig",
     "LinkConfig",
     "LoggingConfig",
@@ -465,6 +467,31 @@ class RecordingConfig(_Section):
                                    "oldest are deleted first", min=1, max=1_000_000)
 
 
+def _folder_or_none(value: str) -> None:
+    if value:
+        _folder(value)
+
+
+# Settings a GCS may change as parameters of avoidd's component (avoidd.tuning), and the
+# only ones gcs.params_file may hold.
+GCS_TUNABLE = ("guidance.cruise_speed_m_s", "guidance.map_budget_m", "planning.margin_m")
+
+
+@dataclass(frozen=True)
+class GcsConfig(_Section):
+    """What the ground station sees of avoidd (avoidd.gcs_state) and may tune
+    (avoidd.tuning)."""
+
+    SECTION: ClassVar[str] = "gcs"
+
+    named_value_rate_hz: float = _setting(1.0, "NAMED_VALUE_FLOAT state messages per second "
+                                          "(five values, 150 bytes each time); 0 = off",
+                                          min=0, max=2)
+    params_file: str = _setting("/var/lib/avoidd/params.yaml", "where values set from the "
+                                "GCS are kept (absolute); read after this file, so they "
+                                "win; \"\" = not kept", check=_folder_or_none)
+
+
 @dataclass(frozen=True)
 class LoggingConfig(_Section):
     """Daemon log output (to stderr, which systemd sends to the journal)."""
@@ -490,6 +517,7 @@ class Config:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     backstop: BackstopConfig = field(default_factory=BackstopConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
+    gcs: GcsConfig = field(default_factory=GcsConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
 
 
@@ -530,8 +558,39 @@ def _read_config_file(path: str | Path, source: str) -> str:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read and validate one YAML file; every problem is a ConfigError naming file and key."""
+    """Read and validate one YAML file, then the values set from the GCS over it
+    (`gcs.params_file`, when it exists); every problem is a ConfigError naming file and key."""
     source = str(path)
+    data = _load_yaml(path, source)
+    config = config_from_mapping(data, source)
+    params = config.gcs.params_file
+    if not params or not os.path.lexists(params):
+        return config
+    return config_from_mapping(_with_overrides(data, _load_yaml(params, params), params), params)
+
+
+def _with_overrides(data: Any, overrides: Any, source: str) -> dict[str, Any]:
+    """`data` with the GCS's values over it: only GCS_TUNABLE settings may be there."""
+    if overrides is None:  # an empty file
+        overrides = {}
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"expected a mapping of sections, got {show_value(overrides)}",
+                          source=source)
+    merged = {name: dict(body or {}) for name, body in data.items()}
+    for name, body in overrides.items():
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"expected a mapping of settings, got {show_value(body)}",
+                              key=_key_name(name), source=source)
+        for key, value in body.items():
+            dotted = f"{_key_name(name)}.{_key_name(key)}"
+            if dotted not in GCS_TUNABLE:
+                raise ConfigError(f"not a setting the GCS may change (those are: "
+                                  f"{', '.join(GCS_TUNABLE)})", key=dotted, source=source)
+            merged.setdefault(name, {})[key] = value
+    return merged
+
+
+def _load_yaml(path: str | Path, source: str) -> Any:
     try:
         text = _read_config_file(path, source)
     except UnicodeDecodeError as err:
@@ -558,7 +617,7 @@ def load_config(path: str | Path) -> Config:
             f"invalid YAML: a value cannot be read ({type(err).__name__}: {err})",
             source=source,
         ) from err
-    return config_from_mapping(data, source)
+    return data
 
 
 def config_from_mapping(data: Mapping[str, Any], source: str = "<config>") -> Config:

@@ -92,6 +92,25 @@ class LegFlight:
         """The current leg's goal, None between legs."""
         return self._leg.goal if self._leg is not None else None
 
+    def speed_limit(self, now: float) -> tuple[float, str]:
+        """The speed a leg flies at now and what sets it (for the GCS): "mission" (its own
+        speed), or the cap that binds, "link", "maps" or "movers"; a tie is the mission's."""
+        caps = {"mission": self.speed_m_s, "link": self._link_cap_m_s(),
+                "maps": self._map_cap_m_s(now), "movers": self._mover_cap_m_s}
+        reason = min(caps, key=lambda k: caps[k])
+        return caps[reason], reason
+
+    @property
+    def leg_state(self) -> str:
+        """"none" between legs, "planning" while it holds for a path, "flying" a path, or
+        "gave_up" (the leash: no way found)."""
+        leg = self._leg
+        if leg is None:
+            return "none"
+        if leg.leashed:
+            return "gave_up"
+        return "planning" if leg.follower is None else "flying"
+
     def drop(self) -> None:
         """End the leg (its planning too); the next `fly_to` plans anew from where it is."""
         if self._leg is not None:

@@ -130,6 +130,12 @@ class MissionSequencer:
             self.port.statustext("stopping: holding position", WARNING)
         self.phase = Phase.IDLE
 
+    @property
+    def taking_off(self) -> bool:
+        """The current step is the take-off (for the GCS's state)."""
+        return self.phase == Phase.ACTIVE and self.index < len(self.steps) and \
+            isinstance(self.steps[self.index], Takeoff)
+
     def planning_lost(self) -> None:
         """The planner restarted, or a failsafe hold ended: the current leg is planned anew
         from where the vehicle is, on fresh maps (its old path may rest on stale ones)."""

@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass
 
 from avoidd.clock import SAME_TIME_S
 from avoidd.config import Config
+from avoidd.gcs_state import CLEARANCE_REACH_M
+from avoidd.mapping.clearance import clearance_m
 from avoidd.mapping.snapshot import MapExport, MapSnapshot
 from avoidd.perception.backstop import ObstacleSectors, SectorStream, sector_stream
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline
@@ -29,6 +31,9 @@ from avoidd.settings_from_config import filter_settings, map_report_rate_hz, map
 # The perception process polls on each frame, and this long after the last poll when none
 # comes (its read timeout): waiting frames and reports wait no longer than that.
 IDLE_POLL_S = 0.05
+# The clearance to the nearest mapped obstacle (for the GCS at 1-2 Hz) is measured this often
+# at most: each costs a walk of the map's leaves near the vehicle (1 to 10 ms).
+CLEARANCE_PERIOD_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,7 @@ class PerceptionReport:
     sectors: ObstacleSectors | None = None  # the newest, for logs; send add_frame's
     frame_t_s: float | None = None  # the newest frame's arrival (health: camera lost)
     frozen_since_s: float | None = None  # frames repeat unchanged since (health: frozen)
+    clearance_m: float | None = None  # to the nearest mapped obstacle (None: no pose yet)
 
     @functools.cached_property
     def snapshot(self) -> MapSnapshot:
@@ -63,7 +69,10 @@ class PerceptionCore:
     the perception process, the simulated one in memory."""
 
     def __init__(self, pipeline: PerceptionPipeline, pose_wait_s: float,
-                 report_period_s: float, backstop: SectorStream | None = None) -> None:
+                 report_period_s: float, backstop: SectorStream | None = None,
+                 clearance_band_m: float | None = None) -> None:
+        """`clearance_band_m`: obstacles this far above or below the vehicle count in the
+        clearance the GCS is told (the config's is the backstop's band); None: all do."""
         if report_period_s <= 0.0:
             raise ValueError(f"report period must be > 0, got {report_period_s}")
         self.pipeline = pipeline
@@ -75,6 +84,10 @@ class PerceptionCore:
         self.map_t_s: float | None = None  # the newest report's
         self.reports = 0
         self._next_report_s: float | None = None  # None: the first poll reports
+        self._pose: PoseSample | None = None  # the newest
+        self.clearance_band_m = clearance_band_m
+        self.clearance_m: float | None = None
+        self._next_clearance_s = -float("inf")
 
     @classmethod
     def from_config(cls, config: Config, backstop: bool = True) -> PerceptionCore:
@@ -83,7 +96,7 @@ class PerceptionCore:
                                       mount(config.camera), config.perception.pose_tolerance_s)
         sectors = sector_stream(config, pipeline.mount) if backstop else None
         return cls(pipeline, config.perception.pose_wait_s, 1.0 / map_report_rate_hz(config),
-                   sectors)
+                   sectors, config.backstop.band_half_height_m)
 
     @property
     def frozen_since_s(self) -> float | None:
@@ -96,6 +109,8 @@ class PerceptionCore:
 
     def add_pose(self, sample: PoseSample) -> None:
         self.pipeline.add_pose(sample)
+        if self._pose is None or sample.t_s >= self._pose.t_s:
+            self._pose = sample
 
     def add_frame(self, frame: DepthFrame, now: float) -> FrameNews:
         """A frame that arrived at `now`: its health and sectors now, its mapping at the
@@ -123,4 +138,15 @@ class PerceptionCore:
         stats = {k: v for k, v in asdict(self.pipeline.stats).items() if k != "total_ms"}
         return PerceptionReport(now, stats, {}, self.pipeline.map.export(now),
                                 self.backstop.latest if self.backstop is not None else None,
-                                self.frame_t_s, self.freeze.frozen_since_s)
+                                self.frame_t_s, self.freeze.frozen_since_s,
+                                self._clearance(now))
+
+    def _clearance(self, now: float) -> float | None:
+        """From the newest pose to the nearest mapped obstacle, measured every
+        CLEARANCE_PERIOD_S at most (inf: none within CLEARANCE_REACH_M)."""
+        if self._pose is not None and now + SAME_TIME_S >= self._next_clearance_s:
+            self._next_clearance_s = now + CLEARANCE_PERIOD_S
+            self.clearance_m = clearance_m(self.pipeline.map.tree, self._pose.position_ned,
+                                           CLEARANCE_REACH_M,
+                                           self.clearance_band_m or CLEARANCE_REACH_M)
+        return self.clearance_m

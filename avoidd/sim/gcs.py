@@ -49,6 +49,9 @@ class GroundStation:
         self.last_ack: dict[int, int] = {}
         self.command_timeouts: list[int] = []
         self.statustexts: list[tuple[float, int, int, int, str]] = []
+        # (time, source component, name, value) of every NAMED_VALUE_FLOAT and PARAM_VALUE
+        self.named_values: list[tuple[float, int, str, float]] = []
+        self.param_values: list[tuple[float, int, str, float]] = []
         self.heartbeats: dict[tuple[int, int], Any] = {}
         self._local_position: tuple[float, float, float] | None = None
         self._commands: dict[int, _PendingCommand] = {}
@@ -230,6 +233,11 @@ class GroundStation:
     def _send(self, msg: MAVLinkMessage) -> None:
         self._out.append(self._codec.encode(msg))
 
+    def send_bytes(self, data: bytes) -> None:
+        """Frames built elsewhere (another MAVLink library, as MAVProxy would send them)
+        go out with the next `poll`."""
+        self._out.append(bytes(data))
+
     def _from_vehicle(self, msg: MAVLinkMessage) -> bool:
         if msg.get_srcSystem() != self.target_system:
             return False
@@ -269,6 +277,11 @@ class GroundStation:
             self.heartbeats[(msg.get_srcSystem(), msg.get_srcComponent())] = msg
         elif kind == "STATUSTEXT":
             self._on_statustext(msg, now)
+        elif kind == "NAMED_VALUE_FLOAT":
+            self.named_values.append((now, msg.get_srcComponent(), msg.name, msg.value))
+        elif kind == "PARAM_VALUE":
+            self.param_values.append((now, msg.get_srcComponent(), msg.param_id,
+                                      msg.param_value))
         elif not self._from_vehicle(msg):
             return
         elif kind == "LOCAL_POSITION_NED":

@@ -149,6 +149,7 @@ def wire_perception(harness: Harness, onboard: OnboardPerception,
 
 def _report_perception(onboard: OnboardPerception, companion: Companion) -> None:
     companion.on_perception(onboard.frame_t_s, onboard.frozen_since_s, onboard.map_t_s)
+    companion.on_clearance(onboard.clearance_m)
     sectors = onboard.poll_sectors()
     if sectors is not None:
         companion.on_obstacle_sectors(sectors)

@@ -67,6 +67,7 @@ class OnboardPerception:
         self._next_frame_s = 0.0
         self._seq = 0
         self.frames = 0  # rendered and fed to the core
+        self.clearance_m: float | None = None  # the newest report's (for the GCS)
         # Camera faults: "drop" delivers no frames, "freeze" delivers the last one again
         # and again, as a hung driver does.
         self.fault: str | None = None
@@ -131,6 +132,7 @@ class OnboardPerception:
         """What the daemon's perception loop does with a report: the map to the planner."""
         if report is None:
             return
+        self.clearance_m = report.clearance_m
         next_s = self.core.next_report_s
         if next_s is not None:
             self.planning.expect_map(next_s)
