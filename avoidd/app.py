@@ -19,6 +19,7 @@ import signal
 import time
 from pathlib import Path
 
+from avoidd import params_file
 from avoidd.clock import Clock
 from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
@@ -79,13 +80,23 @@ class Daemon:
         if kind.needs_map and self.perception is None:
             log.warning("camera.source is none: with no map the %s planner finds no path, "
                         "and the vehicle holds", kind.name)
+        keep = (functools.partial(params_file.keep, config.gcs.params_file)
+                if config.gcs.params_file else None)
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
-                                   self.planner, session)
+                                   self.planner, session, keep=keep,
+                                   rebuild_planner=None if self.planner is None
+                                   else self._rebuild_planner)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
         self._map_t_s: float | None = None  # the newest map the worker made
+
+    def _rebuild_planner(self, config: Config) -> None:
+        """A GCS changed a setting the planner process was made with: a new one. (An
+        inline planner is the Companion's own, which it rebuilds itself.)"""
+        assert self.planner is not None
+        self.planner.rebuild(functools.partial(make_replanner, config))
 
     async def _open_link(self) -> bool:
         """Open the link, retrying with backoff while the cause may pass (a port still held

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from typing import Protocol
 
 from avoidd.cadence import Cadence
@@ -23,6 +24,7 @@ from avoidd.mavlink.session import (
     LinkUp,
     MissionDownloadFailed,
     MissionLoaded,
+    ParamRequest,
     ParamValue,
     SessionSettings,
 )
@@ -47,10 +49,12 @@ from avoidd.settings_from_config import (
     sequencer_settings,
     session_settings,
 )
+from avoidd.tuning import TUNABLES, Tunable, by_name, decide_set, value_of
 
 log = logging.getLogger(__name__)
 
 WARNING = mavlink.MAV_SEVERITY_WARNING
+INFO = mavlink.MAV_SEVERITY_INFO
 _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a tight loop
 # GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
 # moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
@@ -69,15 +73,26 @@ class Companion:
     def __init__(self, config: Config, now: float, poses: PoseSink | None = None,
                  planning: PlanningPort | None = None,
                  session: SessionSettings | None = None,
-                 observer: FlightObserver | None = None) -> None:
+                 observer: FlightObserver | None = None,
+                 keep: Callable[[str, float], None] | None = None,
+                 rebuild_planner: Callable[[Config], None] | None = None) -> None:
         """`planning`: where paths come from; inline (in this process) unless given, which
         suits tests and the in-memory simulator; the daemon passes its planner process.
         `session`: derived from `config` unless given (the daemon derives it before anything
         starts, so a bad signing key file stops start-up, and reads that file once).
-        `observer`: told what planning did in flight (the simulator's reports keep it)."""
+        `observer`: told what planning did in flight (the simulator's reports keep it).
+        `keep(key, value)`: keeps a value a GCS set (avoidd.params_file); None: not kept.
+        `rebuild_planner(config)`: makes `planning` plan with a changed config; needed
+        only for a `planning` given here (without it, such a change waits for a restart)."""
         self.config = config
         self.session = CompanionSession(session or session_settings(config), now)
-        self.planning = planning or InlinePlanning(make_replanner(config))
+        if planning is None:
+            inline = planning = InlinePlanning(make_replanner(config))
+            rebuild_planner = rebuild_planner or (
+                lambda cfg: inline.rebuild(make_replanner(cfg)))
+        self.planning = planning
+        self._keep = keep
+        self._rebuild_planner = rebuild_planner
         self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
                                           self.session, observer)
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
@@ -206,10 +221,79 @@ class Companion:
                 log.warning("mission download failed: %s", event.reason)
             elif isinstance(event, ParamValue):
                 self._check_param(event)
+            elif isinstance(event, ParamRequest):
+                self._on_param_request(event)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())
                 self.sequencer.on_command_done(event.outcome, now)
+
+    # -- avoidd's own parameters, tuned from the GCS (avoidd.tuning) ----------------------
+
+    def _on_param_request(self, request: ParamRequest) -> None:
+        if request.kind == "list":
+            for tunable in TUNABLES:
+                self._send_param(tunable)
+        elif request.kind == "read":
+            if request.index >= 0:
+                tunable = TUNABLES[request.index] if request.index < len(TUNABLES) else None
+            else:
+                tunable = by_name(request.name)
+            if tunable is not None:
+                self._send_param(tunable)
+        else:
+            tunable = by_name(request.name)
+            if tunable is None:
+                log.warning("PARAM_SET of %r ignored: avoidd has no such parameter (it has "
+                            "%s)", request.name, ", ".join(t.name for t in TUNABLES))
+                self.session.statustext(f"no parameter {request.name}", WARNING)
+                return
+            self._set_param(tunable, request.value)
+
+    def _set_param(self, tunable: Tunable, value: float) -> None:
+        """Apply, keep and confirm a GCS's value, or refuse it saying why; the answer is
+        the value in force either way (as the parameter protocol asks)."""
+        outcome = decide_set(self.config, tunable, value, self.session.state.armed)
+        text = outcome.text
+        if outcome.config is None:
+            log.warning("GCS parameter %s", text)
+            self.session.statustext(text, WARNING)
+        else:
+            text += self._apply(outcome.config, tunable)
+            unkept = self._keep_value(tunable, outcome.value)
+            log.log(logging.WARNING if unkept else logging.INFO, "GCS parameter %s%s",
+                    text, unkept)
+            self.session.statustext(text + unkept, WARNING if unkept else INFO)
+        self._send_param(tunable)
+
+    def _apply(self, config: Config, tunable: Tunable) -> str:
+        """Fly on `config` from now on; what is left for later, if anything, as text."""
+        self.config = config
+        settings = sequencer_settings(config)
+        self.sequencer.settings = settings
+        self.sequencer.flight.settings = settings
+        if tunable.key == "guidance.cruise_speed_m_s":
+            # As a DO_CHANGE_SPEED would: the latest word on the speed wins, at once.
+            self.sequencer.flight.speed_m_s = config.guidance.cruise_speed_m_s
+        if tunable.key == "planning.margin_m":
+            if self._rebuild_planner is None:
+                return "; planner: at the next start"
+            self._rebuild_planner(config)
+        return ""
+
+    def _keep_value(self, tunable: Tunable, value: float) -> str:
+        """'' when kept (or when nothing keeps values), else why not, as text."""
+        if self._keep is None:
+            return ""
+        try:
+            self._keep(tunable.key, value)
+        except (OSError, ValueError) as err:
+            return f"; not kept: {err}"
+        return ""
+
+    def _send_param(self, tunable: Tunable) -> None:
+        self.session.param_value(tunable.name, value_of(self.config, tunable),
+                                 TUNABLES.index(tunable), len(TUNABLES))
 
     def _check_param(self, param: ParamValue) -> None:
         """Warn, once per answer, about an autopilot setting that makes a dead daemon unsafe;

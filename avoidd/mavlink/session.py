@@ -6,10 +6,13 @@ TIMESYNC, commands and their ACKs, mission download and change detection, STATUS
 setpoint encoding. It decides nothing about flying: that is the mission sequencer's job.
 
 Who is listened to: only the adopted autopilot's (system, component) changes state (position,
-attitude, mode, ACKs, mission items). Nothing here acts on a ground station's messages, so a
-configured GCS system id is heard and ignored; a message from any other system is dropped and
-counted in `dropped_foreign`. With signing, every frame sent is signed, and a frame received
-without a valid signature is dropped by the codec and counted in `dropped_unsigned`.
+attitude, mode, ACKs, mission items). Of a ground station's messages (a configured GCS system
+id, or another component of the autopilot's system) only the parameter protocol addressed to
+our component is taken, as `ParamRequest` events for the companion to answer (avoidd's own
+parameters, avoidd.tuning); the rest is heard and ignored. A message from any other system
+is dropped and counted in `dropped_foreign`. With signing, every frame sent is signed, and a
+frame received without a valid signature is dropped by the codec and counted in
+`dropped_unsigned`.
 """
 
 from __future__ import annotations
@@ -80,6 +83,18 @@ class ParamValue:
 
 
 @dataclass(frozen=True)
+class ParamRequest:
+    """A ground station's PARAM_REQUEST_LIST ("list"), PARAM_REQUEST_READ ("read": by
+    `name`, or by `index` when it is not -1) or PARAM_SET ("set" `name` to `value`),
+    addressed to our component (or, but for a set, to every component)."""
+
+    kind: str
+    name: str = ""
+    index: int = -1
+    value: float = math.nan
+
+
+@dataclass(frozen=True)
 class MissionLoaded:
     items: tuple[MissionItem, ...]
     changed: bool
@@ -95,7 +110,10 @@ class CommandDone:
     outcome: CommandOutcome
 
 
-Event = LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
+Event = (LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
+         | ParamRequest)
+_PARAM_REQUESTS = {"PARAM_REQUEST_LIST": "list", "PARAM_REQUEST_READ": "read",
+                   "PARAM_SET": "set"}
 
 
 @dataclass(frozen=True)
@@ -205,9 +223,31 @@ class CompanionSession:
             else:
                 return False
         if src != self.autopilot:
+            self._from_other(msg, kind)
             return False
         self._from_autopilot(msg, kind, now)
         return True
+
+    def _from_other(self, msg: MAVLinkMessage, kind: str) -> None:
+        """A ground station's parameter requests to us become ParamRequest events."""
+        request = _PARAM_REQUESTS.get(kind)
+        if request is None or not self.link_up or msg.target_system != self.codec.system_id:
+            return
+        ours = msg.target_component == self.codec.component_id
+        if not ours and (request == "set" or msg.target_component != 0):
+            return
+        name = str(getattr(msg, "param_id", "")).rstrip("\x00")
+        if request == "list":
+            self.events.append(ParamRequest("list"))
+        elif request == "read":
+            self.events.append(ParamRequest("read", name, int(msg.param_index)))
+        else:
+            self.events.append(ParamRequest("set", name, value=float(msg.param_value)))
+
+    def param_value(self, name: str, value: float, index: int, count: int) -> None:
+        """Send one of our parameters (PARAM_VALUE, a float): the answer to a request."""
+        self.send(self.codec.mav.param_value_encode(
+            name.encode("ascii"), value, mavlink.MAV_PARAM_TYPE_REAL32, count, index))
 
     def _from_autopilot(self, msg: MAVLinkMessage, kind: str, now: float) -> None:
         if kind == "HEARTBEAT" and not self.link_up:

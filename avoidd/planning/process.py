@@ -119,6 +119,11 @@ class PlannerProcess:
         heard = self._heard.value
         return None if math.isinf(heard) else heard
 
+    def rebuild(self, make_replanner: Callable[[], Replanner]) -> None:
+        """A new planner process made by `make_replanner` (its settings were changed)."""
+        self._args = (make_replanner, *self._args[1:])
+        self.restart()
+
     def restart(self) -> None:
         """A new planner process in place of a crashed or stuck one (health asks for it).
         What the old one owed is dropped: the sequencer plans its leg anew."""

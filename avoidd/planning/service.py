@@ -60,6 +60,12 @@ class InlinePlanning:
         """When it last answered (None: a restarted planner not answering yet)."""
         return self._heard_s
 
+    def rebuild(self, replanner: Replanner) -> None:
+        """Plan with `replanner` from now on (its settings were changed): a restart."""
+        self.replanner.cancel()
+        self.replanner = replanner
+        self.restart()
+
     def restart(self) -> None:
         """A new planner in place of a dead one: what the old one owed is dropped (the
         sequencer plans its leg anew), and it answers `restart_s` after its first call."""

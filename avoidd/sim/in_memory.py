@@ -5,6 +5,7 @@ deterministically; tests and benchmarks both use it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from avoidd.companion import Companion
@@ -107,27 +108,31 @@ def blind_config(config: Config | None = None) -> Config:
 def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
                 config: Config | None = None, options: SimOptions | None = None,
                 world: World | None = None, camera_fps: float = 15.0,
-                compute: str = "model") -> Flight:
+                compute: str = "model",
+                keep: Callable[[str, float], None] | None = None) -> Flight:
     """A vehicle on the ground with the daemon core and a ground station linked to it.
 
     With a `world`, the simulated camera and the real perception and planning run on board
     (`avoidd.sim.onboard`), on the simulated clock; without one the flight is blind and the
     straight-line planner flies the mission (tests of the MAVLink side). Planning costs
     simulated time: `compute="model"` prices its work, so a flight is the same on every run;
-    "wall" takes the wall time it took (avoidd.planning.compute)."""
+    "wall" takes the wall time it took (avoidd.planning.compute). `keep`: where the
+    companion keeps values a GCS sets (avoidd.params_file), as the daemon does."""
     sim = SimVehicle(options or SimOptions(ekf_ready_s=2.0))
     harness = Harness(sim, step_s=0.01)
     onboard = None
     log = FlightLog()
     if world is None:
-        companion = Companion(blind_config(config), harness.now, observer=log)
+        companion = Companion(blind_config(config), harness.now, observer=log, keep=keep)
     else:
         config = config or default_config()
         seed = sim.options.seed
         meter = make_meter(compute, seed=seed + 1)
         planning = InlinePlanning(make_replanner(config, meter), simulate_compute=True)
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
-        companion = Companion(config, harness.now, onboard.poses, planning, observer=log)
+        companion = Companion(config, harness.now, onboard.poses, planning, observer=log,
+                              keep=keep, rebuild_planner=lambda cfg: planning.rebuild(
+                                  make_replanner(cfg, meter)))
         wire_perception(harness, onboard, companion)
     gcs = GroundStation(now=harness.now, signing_key=sim.options.signing_key)
     channel = harness.attach(companion, up=up, down=down)
