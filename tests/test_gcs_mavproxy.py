@@ -1,7 +1,8 @@
 """MAVProxy tunes avoidd over loopback UDP, as a user would: `avoidd sim` (the autopilot,
 routing to the companion), `avoidd run` and MAVProxy as three processes. MAVProxy fetches
-component 196's parameters and sets one; the daemon applies it, keeps it in its params
-file, and says so to the GCS."""
+component 196's parameters and sets them; the daemon applies them, keeps them in its params
+file, and says so to the GCS. Its planner runs in its own process (OMPL's, with no camera),
+so a new margin starts a new planner process, which must come up and answer."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def test_mavproxy_fetches_and_sets_a_parameter_of_component_196(tmp_path):
     params = tmp_path / "params.yaml"
     config = tmp_path / "config.yaml"
     config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
-                      "camera:\n  source: none\nplanning:\n  planner: straight_line\n"
+                      "camera:\n  source: none\n"
                       "recording:\n  flight_logs: false\n"
                       f"gcs:\n  params_file: \"{params}\"\n")
     status = StatusListener()
@@ -79,6 +80,18 @@ def test_mavproxy_fetches_and_sets_a_parameter_of_component_196(tmp_path):
         _wait_text(status, "avoidd: AVD_MARGIN refused: planning.margin_m: 5 is out of "
                    "range (0 to 1)", 15)
         assert yaml.safe_load(params.read_text()) == {"guidance": {"cruise_speed_m_s": 2.5}}
+        _wait_text(status, "avoidd: healthy again", 30)  # the first planner answers
+        heard = len(status.texts)
+        gcs.send("param set AVD_MARGIN 0.2")
+        _wait_text(status, "avoidd: AVD_MARGIN set to 0.2 (planning.margin_m)", 15)
+        end = time.monotonic() + 60
+        while "avoidd: healthy again" not in status.texts[heard:]:  # the new one answers
+            assert time.monotonic() < end, status.texts[heard:]
+            time.sleep(0.1)
+        after = status.texts[heard:]
+        assert after.index("avoidd: hold: no planner answer yet") < after.index(
+            "avoidd: healthy again"), after  # it was a new process, and it came up
+        assert _wait_file(params, 5)["planning"] == {"margin_m": 0.2}
     finally:
         for p in reversed(procs):
             p.stop()
