@@ -1,10 +1,10 @@
 """What avoidd is doing, for the GCS: NAMED_VALUE_FLOAT from avoidd's own component.
 
-Mission Planner shows them in its Quick tab (double-click it, pick the names) and MAVProxy
-graphs them (`graph AVD_CLEAR`). Five values go out together once a period
-(`link.named_value_rate_hz`); each is one 30-byte MAVLink 2 frame (43 signed), so 1 Hz costs
-150 bytes a second, about 3 % of a 57600-baud radio. Pure: the companion schedules, this
-builds, both from the state and time they are given.
+Mission Planner lists them in its Quick tab's choices (as MAV_AVD_CLEAR and so on) and
+MAVProxy graphs them (`graph NAMED_VALUE_FLOAT[AVD_CLEAR].value`). Five values go out
+together once a period (`gcs.named_value_rate_hz`); each is one 30-byte MAVLink 2 frame (43
+signed), so 1 Hz costs 150 bytes a second, about 3 % of a 57600-baud radio. Pure: the
+companion schedules, this builds, both from the state and time they are given.
 """
 
 from __future__ import annotations
