@@ -13,7 +13,13 @@ from typing import Protocol
 
 from avoidd.cadence import Cadence
 from avoidd.config import Config
-from avoidd.gcs_state import CapReason, GcsState, named_value_messages, planner_state
+from avoidd.gcs_state import (
+    CapReason,
+    GcsState,
+    named_value_messages,
+    next_send_s,
+    planner_state,
+)
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.fence import FENCE_PARAMS, autopilot_fence
@@ -181,7 +187,7 @@ class Companion:
         """The GCS's NAMED_VALUE_FLOATs (avoidd.gcs_state), once a period while linked."""
         if not self.session.link_up or now < self._next_values_s:
             return
-        self._next_values_s = max(self._next_values_s + self._values_period_s, now)
+        self._next_values_s = next_send_s(self._next_values_s, now, self._values_period_s)
         for msg in named_value_messages(self.gcs_state(now), self.session.boot_ms(now)):
             self.session.send(msg)
 

@@ -16,7 +16,7 @@ from enum import IntEnum
 from avoidd.mavlink.codec import MAVLinkMessage, mavlink
 
 __all__ = ["CLEARANCE_REACH_M", "UNKNOWN", "CapReason", "GcsState", "PlannerState",
-           "named_value_messages", "planner_state"]
+           "named_value_messages", "next_send_s", "planner_state"]
 
 UNKNOWN = -1.0  # a value not known yet (no map, no pose): graphs stay finite
 CLEARANCE_REACH_M = 4.0  # AVD_CLEAR is this when nothing mapped is nearer
@@ -78,6 +78,14 @@ def planner_state(phase: str, failsafe: bool, leg: str, takeoff: bool) -> Planne
     if takeoff:
         return PlannerState.TAKEOFF
     return PlannerState.FLYING
+
+
+def next_send_s(due_s: float, now: float, period_s: float) -> float:
+    """When to send next after sending at `now` what was due at `due_s`: on the grid of
+    periods, or a period from now when behind it (after the link came up late, or a stall),
+    never a burst to catch up."""
+    following = due_s + period_s
+    return following if following > now else now + period_s
 
 
 def _known(value: float | None, cap: float = math.inf) -> float:

@@ -1,8 +1,9 @@
 """MAVProxy tunes avoidd over loopback UDP, as a user would: `avoidd sim` (the autopilot,
-routing to the companion), `avoidd run` and MAVProxy as three processes. MAVProxy fetches
-component 196's parameters and sets them; the daemon applies them, keeps them in its params
-file, and says so to the GCS. Its planner runs in its own process (OMPL's, with no camera),
-so a new margin starts a new planner process, which must come up and answer."""
+routing to the companion), `avoidd run` and MAVProxy as three processes. MAVProxy receives
+component 196's state values, fetches its parameters and sets them; the daemon applies them,
+keeps them in its params file, and says so to the GCS. Its planner runs in its own process
+(OMPL's, with no camera), so a new margin starts a new planner process, which must come up
+and answer."""
 
 from __future__ import annotations
 
@@ -22,6 +23,31 @@ pytestmark = [
 ]
 
 
+class Listener(StatusListener):
+    """StatusListener that also keeps avoidd's NAMED_VALUE_FLOATs, with when they came."""
+
+    def __init__(self) -> None:
+        self.named: list[tuple[float, str, float]] = []
+        super().__init__()
+
+    def _run(self) -> None:
+        while self._running:
+            try:
+                data = self.sock.recv(65536)
+            except OSError:
+                continue
+            for msg in self._codec.decode(data):
+                if msg.get_srcComponent() != 196:
+                    continue
+                kind = msg.get_type()
+                if kind == "STATUSTEXT":
+                    self.texts.append(msg.text)
+                elif kind == "HEARTBEAT":
+                    self.heartbeats += 1
+                elif kind == "NAMED_VALUE_FLOAT":
+                    self.named.append((time.monotonic(), msg.name, msg.value))
+
+
 def _wait_file(path: Path, timeout_s: float) -> dict:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -31,7 +57,7 @@ def _wait_file(path: Path, timeout_s: float) -> dict:
     raise AssertionError(f"{path.name} was never written")
 
 
-def _wait_text(status: StatusListener, text: str, timeout_s: float) -> None:
+def _wait_text(status: Listener, text: str, timeout_s: float) -> None:
     """`text` in what the GCS heard, STATUSTEXT chunks of 50 characters joined."""
     end = time.monotonic() + timeout_s
     while text not in "".join(status.texts):
@@ -47,7 +73,7 @@ def test_mavproxy_fetches_and_sets_a_parameter_of_component_196(tmp_path):
                       "camera:\n  source: none\n"
                       "recording:\n  flight_logs: false\n"
                       f"gcs:\n  params_file: \"{params}\"\n")
-    status = StatusListener()
+    status = Listener()
     procs: list[Process] = []
     try:
         procs.append(Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
@@ -65,6 +91,14 @@ def test_mavproxy_fetches_and_sets_a_parameter_of_component_196(tmp_path):
         while status.heartbeats == 0:  # the autopilot routes to 196 once it has heard it
             assert time.monotonic() < end, "avoidd's HEARTBEAT never reached the GCS"
             time.sleep(0.1)
+        # The state values reach the GCS through the autopilot and MAVProxy, at 1 Hz.
+        time.sleep(3.5)
+        states = [(t, v) for t, name, v in status.named if name == "AVD_STATE"]
+        assert {name for _, name, _ in status.named} == {
+            "AVD_CLEAR", "AVD_STATE", "AVD_SPDCAP", "AVD_CAPWHY", "AVD_MAPAGE"}
+        assert len(states) >= 3 and all(v == 0 for _, v in states), status.named  # idle
+        gaps = [b[0] - a[0] for a, b in zip(states, states[1:])]
+        assert all(0.7 < g < 1.3 for g in gaps), gaps
         gcs.send("set param_ftp 0")
         gcs.send("vehicle 1:196")
         gcs.send("param fetch")

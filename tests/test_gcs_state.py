@@ -15,6 +15,7 @@ from avoidd.gcs_state import (
     GcsState,
     PlannerState,
     named_value_messages,
+    next_send_s,
     planner_state,
     values_of,
 )
@@ -71,6 +72,16 @@ def test_the_messages_decode_to_the_values_with_their_names_and_time():
     assert {m.name: m.value for m in got} == pytest.approx(values_of(state))
     assert {m.time_boot_ms for m in got} == {12345}
     assert all(len(m.name) <= 10 for m in got)
+
+
+@pytest.mark.parametrize(("due", "now", "period", "following"), [
+    (10.0, 10.0, 1.0, 11.0),
+    (10.0, 10.02, 1.0, 11.0),  # polled a little late: the grid holds
+    (0.0, 5.0, 1.0, 6.0),  # the link came up 5 s late: no burst to catch up
+    (10.0, 10.6, 0.5, 11.1),  # a stall past the next one: a period from now
+])
+def test_the_next_send(due, now, period, following):
+    assert next_send_s(due, now, period) == pytest.approx(following)
 
 
 def test_the_link_cost_is_150_bytes_each_time():
