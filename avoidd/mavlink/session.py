@@ -86,7 +86,7 @@ class ParamValue:
 class ParamRequest:
     """A ground station's PARAM_REQUEST_LIST ("list"), PARAM_REQUEST_READ ("read": by
     `name`, or by `index` when it is not -1) or PARAM_SET ("set" `name` to `value`),
-    addressed to our component (or, but for a set, to every component)."""
+    addressed to our component, or a list or read by name addressed to every component."""
 
     kind: str
     name: str = ""
@@ -240,7 +240,9 @@ class CompanionSession:
         if request == "list":
             self.events.append(ParamRequest("list"))
         elif request == "read":
-            self.events.append(ParamRequest("read", name, int(msg.param_index)))
+            # To every component, an index means each one's own: only a name is ours.
+            index = int(msg.param_index) if ours else -1
+            self.events.append(ParamRequest("read", name, index))
         else:
             self.events.append(ParamRequest("set", name, value=float(msg.param_value)))
 

@@ -82,8 +82,11 @@ def test_read_by_name_and_by_index(rig):
     gcs.mav.param_request_read_send(1, 196, b"AVD_MARGIN", -1)
     gcs.mav.param_request_read_send(1, 196, b"", 1)
     gcs.mav.param_request_read_send(1, 196, b"", 7)  # no such index: no answer
+    gcs.mav.param_request_read_send(1, 0, b"", 0)  # every component's first: not ours
+    gcs.mav.param_request_read_send(1, 0, b"AVD_CRUISE_SPD", -1)  # by name: ours
     gcs.flush()
-    assert [name for name, _ in gcs.answers()] == ["AVD_MARGIN", "AVD_MAP_BUDGET"]
+    assert [name for name, _ in gcs.answers()] == ["AVD_MARGIN", "AVD_MAP_BUDGET",
+                                                   "AVD_CRUISE_SPD"]
 
 
 def test_a_set_on_the_ground_applies_answers_and_is_kept_for_the_next_start(rig, tmp_path):
