@@ -17,8 +17,8 @@ def check_config_main(path: str | Path) -> int:
     try:
         config = load_config(path)
         signing_from_config(config.link, unix_s=0.0)
-    except ConfigError as err:
-        print(err.with_source(str(path)), file=sys.stderr)
+    except ConfigError as err:  # a bad gcs.params_file is named as itself
+        print(err if err.source else err.with_source(str(path)), file=sys.stderr)
         return 2
     problems, notes = check_sources(config)
     for problem in problems:

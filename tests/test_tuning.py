@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from avoidd.check_config import check_config_main
 from avoidd.config import ConfigError, default_config, load_config
 from avoidd.params_file import keep
 from avoidd.tuning import TUNABLES, by_name, decide_set, value_of
@@ -112,3 +113,11 @@ def test_no_params_file_reads_none(tmp_path):
     path.write_text("gcs:\n  params_file: \"\"\n")
     assert load_config(path) == dataclasses.replace(
         default_config(), gcs=dataclasses.replace(default_config().gcs, params_file=""))
+
+
+def test_check_config_names_a_bad_kept_file_as_itself(tmp_path, capsys):
+    params = tmp_path / "params.yaml"
+    params.write_text("planning:\n  margin_m: 3\n")
+    assert check_config_main(_config_file(tmp_path, params)) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"{params}: planning.margin_m: 3 is out of range (0 to 1)")
