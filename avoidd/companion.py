@@ -61,6 +61,7 @@ log = logging.getLogger(__name__)
 
 WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
+_PARAM_REPEAT_S = 3.0  # the same refusal of a GCS's parameter is told once in this long
 _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a tight loop
 # GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
 # moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
@@ -123,6 +124,7 @@ class Companion:
         self._restart_after_s = -math.inf
         self._reselect: bool | None = None  # None until the first HEARTBEAT (see _first_look)
         self._clearance_m: float | None = None
+        self._param_told = ("", -math.inf)  # the last parameter refusal told, and when
         rate = config.gcs.named_value_rate_hz
         self._values_period_s = math.inf if rate <= 0 else 1.0 / rate
         self._next_values_s = now
@@ -228,7 +230,7 @@ class Companion:
             elif isinstance(event, ParamValue):
                 self._check_param(event)
             elif isinstance(event, ParamRequest):
-                self._on_param_request(event)
+                self._on_param_request(event, now)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())
@@ -236,7 +238,7 @@ class Companion:
 
     # -- avoidd's own parameters, tuned from the GCS (avoidd.tuning) ----------------------
 
-    def _on_param_request(self, request: ParamRequest) -> None:
+    def _on_param_request(self, request: ParamRequest, now: float) -> None:
         if request.kind == "list":
             for tunable in TUNABLES:
                 self._send_param(tunable)
@@ -250,20 +252,31 @@ class Companion:
         else:
             tunable = by_name(request.name)
             if tunable is None:
-                log.warning("PARAM_SET of %r ignored: avoidd has no such parameter (it has "
-                            "%s)", request.name, ", ".join(t.name for t in TUNABLES))
-                self.session.statustext(f"no parameter {request.name}", WARNING)
+                if self._tell_once(f"no parameter {request.name}", now):
+                    log.warning("PARAM_SET of %r ignored: avoidd has no such parameter (it "
+                                "has %s)", request.name, ", ".join(t.name for t in TUNABLES))
+                    self.session.statustext(f"no parameter {request.name}", WARNING)
                 return
-            self._set_param(tunable, request.value)
+            self._set_param(tunable, request.value, now)
 
-    def _set_param(self, tunable: Tunable, value: float) -> None:
+    def _tell_once(self, text: str, now: float) -> bool:
+        """False for the same words within _PARAM_REPEAT_S: a GCS resends a set it sees
+        answered with another value (MAVProxy three times), and a flood of sets must not
+        flood the log and the radio."""
+        if text == self._param_told[0] and now - self._param_told[1] < _PARAM_REPEAT_S:
+            return False
+        self._param_told = (text, now)
+        return True
+
+    def _set_param(self, tunable: Tunable, value: float, now: float) -> None:
         """Apply, keep and confirm a GCS's value, or refuse it saying why; the answer is
         the value in force either way (as the parameter protocol asks)."""
         outcome = decide_set(self.config, tunable, value, self.session.state.armed)
         text = outcome.text
         if outcome.config is None:
-            log.warning("GCS parameter %s", text)
-            self.session.statustext(text, WARNING)
+            if self._tell_once(text, now):
+                log.warning("GCS parameter %s", text)
+                self.session.statustext(text, WARNING)
         else:
             text += self._apply(outcome.config, tunable)
             unkept = self._keep_value(tunable, outcome.value)

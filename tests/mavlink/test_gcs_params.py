@@ -122,6 +122,22 @@ def test_sets_for_another_component_or_name_are_not_ours(rig):
     assert "avoidd: no parameter WPNAV_SPEED" in gcs.texts()
 
 
+def test_a_refusal_resent_is_answered_each_time_but_told_once(rig, caplog):
+    flight, gcs, _ = rig
+    with caplog.at_level(logging.WARNING, logger="avoidd.companion"):
+        for _ in range(3):  # as MAVProxy resends a set answered with another value
+            assert gcs.set("AVD_MARGIN", 5.0) == [("AVD_MARGIN", pytest.approx(0.1))]
+        for name in ("NOPE_1", "NOPE_1", "NOPE_2"):
+            gcs.set(name, 1.0)
+    told = [t for t in gcs.texts() if "AVD_MARGIN refused" in t or "no parameter" in t]
+    assert told == ["avoidd: AVD_MARGIN refused: planning.margin_m: 5 is out of range (0 "
+                    "to 1)", "avoidd: no parameter NOPE_1", "avoidd: no parameter NOPE_2"]
+    assert len([r for r in caplog.records if "parameter AVD_MARGIN" in r.getMessage()]) == 1
+    flight.harness.run_for(3.0)
+    gcs.set("AVD_MARGIN", 5.0)  # later: told again
+    assert len([r for r in caplog.records if "parameter AVD_MARGIN" in r.getMessage()]) == 2
+
+
 def test_in_flight_what_is_unsafe_is_refused_and_the_speed_changes_at_once(rig, caplog):
     flight, gcs, _ = rig
     flight.upload(read_wpl(DEMO))
