@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from avoidd import params_file
 from avoidd.clock import Clock
 from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
@@ -89,13 +90,23 @@ class Daemon:
         if kind.needs_map and self.perception is None:
             log.warning("camera.source is none: with no map the %s planner finds no path, "
                         "and the vehicle holds", kind.name)
+        keep = (functools.partial(params_file.keep, config.gcs.params_file)
+                if config.gcs.params_file else None)
         self.companion = Companion(config, self.clock.now(),
                                    self.perception.ring if self.perception else None,
-                                   self.planner, session, observer=self.events)
+                                   self.planner, session, observer=self.events, keep=keep,
+                                   rebuild_planner=None if self.planner is None
+                                   else self._rebuild_planner)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
         self._ready_sent = False
         self._map_t_s: float | None = None  # the newest map the worker made
+
+    def _rebuild_planner(self, config: Config) -> None:
+        """A GCS changed a setting the planner process was made with: a new one. (An
+        inline planner is the Companion's own, which it rebuilds itself.)"""
+        assert self.planner is not None
+        self.planner.rebuild(functools.partial(make_replanner, config))
 
     async def _open_link(self) -> bool:
         """Open the link, retrying with backoff while the cause may pass (a port still held
@@ -258,6 +269,7 @@ class Daemon:
                     log.warning("%s", line)
             if report is not None:
                 self._map_t_s = report.t_s
+                self.companion.on_clearance(report.clearance_m)
             if report is not None and self.planner is not None:
                 self.planner.submit_map(report.map, now)
             if report is not None and now >= next_log:

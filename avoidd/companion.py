@@ -8,10 +8,18 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from typing import Protocol
 
 from avoidd.cadence import Cadence
 from avoidd.config import Config
+from avoidd.gcs_state import (
+    CapReason,
+    GcsState,
+    named_value_messages,
+    next_send_s,
+    planner_state,
+)
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.fence import FENCE_PARAMS, autopilot_fence
@@ -22,6 +30,7 @@ from avoidd.mavlink.session import (
     LinkUp,
     MissionDownloadFailed,
     MissionLoaded,
+    ParamRequest,
     ParamValue,
     SessionSettings,
 )
@@ -46,10 +55,13 @@ from avoidd.settings_from_config import (
     sequencer_settings,
     session_settings,
 )
+from avoidd.tuning import TUNABLES, Tunable, by_name, decide_set, value_of
 
 log = logging.getLogger(__name__)
 
 WARNING = mavlink.MAV_SEVERITY_WARNING
+INFO = mavlink.MAV_SEVERITY_INFO
+_PARAM_REPEAT_S = 3.0  # the same refusal of a GCS's parameter is told once in this long
 _RESTART_EVERY_S = 5.0  # a planner that will not come up is not restarted in a tight loop
 # GUID_TIMEOUT as the README asks: the velocity feed-forward of the last position target
 # moves it on for this long after a daemon dies (ArduPilot's default, 3 s, is 9 m at 3 m/s).
@@ -68,16 +80,27 @@ class Companion:
     def __init__(self, config: Config, now: float, poses: PoseSink | None = None,
                  planning: PlanningPort | None = None,
                  session: SessionSettings | None = None,
-                 observer: FlightObserver | None = None) -> None:
+                 observer: FlightObserver | None = None,
+                 keep: Callable[[str, float], None] | None = None,
+                 rebuild_planner: Callable[[Config], None] | None = None) -> None:
         """`planning`: where paths come from; inline (in this process) unless given, which
         suits tests and the in-memory simulator; the daemon passes its planner process.
         `session`: derived from `config` unless given (the daemon derives it before anything
         starts, so a bad signing key file stops start-up, and reads that file once).
-        `observer`: told what planning did in flight (the simulator's reports keep it)."""
+        `observer`: told what planning did in flight (the simulator's reports keep it).
+        `keep(key, value)`: keeps a value a GCS set (avoidd.params_file); None: not kept.
+        `rebuild_planner(config)`: makes `planning` plan with a changed config; needed
+        only for a `planning` given here (without it, such a change waits for a restart)."""
         self.config = config
         self.observer = observer
         self.session = CompanionSession(session or session_settings(config), now)
-        self.planning = planning or InlinePlanning(make_replanner(config))
+        if planning is None:
+            inline = planning = InlinePlanning(make_replanner(config))
+            rebuild_planner = rebuild_planner or (
+                lambda cfg: inline.rebuild(make_replanner(cfg)))
+        self.planning = planning
+        self._keep = keep
+        self._rebuild_planner = rebuild_planner
         self.sequencer = MissionSequencer(sequencer_settings(config), self.planning,
                                           self.session, observer)
         self.setpoint_period_s = 1.0 / config.guidance.setpoint_rate_hz
@@ -101,6 +124,11 @@ class Companion:
         self._map_cadence = Cadence()
         self._restart_after_s = -math.inf
         self._reselect: bool | None = None  # None until the first HEARTBEAT (see _first_look)
+        self._clearance_m: float | None = None
+        self._param_told = ("", -math.inf)  # the last parameter refusal told, and when
+        rate = config.gcs.named_value_rate_hz
+        self._values_period_s = math.inf if rate <= 0 else 1.0 / rate
+        self._next_values_s = now
 
     @property
     def link_up(self) -> bool:
@@ -153,9 +181,30 @@ class Companion:
             # News this tick left waiting is not collected by ticking again (the sequencer
             # polls planning only while flying a leg): it waits for the next due tick.
             self._news_left = self.planning.ready(now)
+        self._send_values(now)
         out = self.session.poll(now)
         self._handle_events(now)
         return out
+
+    def _send_values(self, now: float) -> None:
+        """The GCS's NAMED_VALUE_FLOATs (avoidd.gcs_state), once a period while linked."""
+        if not self.session.link_up or now < self._next_values_s:
+            return
+        self._next_values_s = next_send_s(self._next_values_s, now, self._values_period_s)
+        for msg in named_value_messages(self.gcs_state(now), self.session.boot_ms(now)):
+            self.session.send(msg)
+
+    def gcs_state(self, now: float) -> GcsState:
+        """What avoidd is doing, as the GCS is told it."""
+        flight = self.sequencer.flight
+        speed, why = flight.speed_limit(now)
+        failsafe = self.health is not None and self.health.action is Action.HOLD
+        state = planner_state(self.sequencer.phase.value, failsafe, flight.leg_state,
+                              self.sequencer.taking_off)
+        return GcsState(
+            clearance_m=self._clearance_m, state=state, speed_cap_m_s=speed,
+            cap_reason=CapReason[why.upper()],
+            map_age_s=None if self._map_t_s is None else max(0.0, now - self._map_t_s))
 
     def next_deadline(self) -> float:
         return self._next_tick_s
@@ -181,10 +230,90 @@ class Companion:
                 log.warning("mission download failed: %s", event.reason)
             elif isinstance(event, ParamValue):
                 self._check_param(event)
+            elif isinstance(event, ParamRequest):
+                self._on_param_request(event, now)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())
                 self.sequencer.on_command_done(event.outcome, now)
+
+    # -- avoidd's own parameters, tuned from the GCS (avoidd.tuning) ----------------------
+
+    def _on_param_request(self, request: ParamRequest, now: float) -> None:
+        if request.kind == "list":
+            for tunable in TUNABLES:
+                self._send_param(tunable)
+        elif request.kind == "read":
+            if request.index >= 0:
+                tunable = TUNABLES[request.index] if request.index < len(TUNABLES) else None
+            else:
+                tunable = by_name(request.name)
+            if tunable is not None:
+                self._send_param(tunable)
+        else:
+            tunable = by_name(request.name)
+            if tunable is None:
+                if self._tell_once(f"no parameter {request.name}", now):
+                    log.warning("PARAM_SET of %r ignored: avoidd has no such parameter (it "
+                                "has %s)", request.name, ", ".join(t.name for t in TUNABLES))
+                    self.session.statustext(f"no parameter {request.name}", WARNING)
+                return
+            self._set_param(tunable, request.value, now)
+
+    def _tell_once(self, text: str, now: float) -> bool:
+        """False for the same words within _PARAM_REPEAT_S: a GCS resends a set it sees
+        answered with another value (MAVProxy three times), and a flood of sets must not
+        flood the log and the radio."""
+        if text == self._param_told[0] and now - self._param_told[1] < _PARAM_REPEAT_S:
+            return False
+        self._param_told = (text, now)
+        return True
+
+    def _set_param(self, tunable: Tunable, value: float, now: float) -> None:
+        """Apply, keep and confirm a GCS's value, or refuse it saying why; the answer is
+        the value in force either way (as the parameter protocol asks)."""
+        outcome = decide_set(self.config, tunable, value, self.session.state.armed)
+        text = outcome.text
+        if outcome.config is None:
+            if self._tell_once(text, now):
+                log.warning("GCS parameter %s", text)
+                self.session.statustext(text, WARNING)
+        else:
+            text += self._apply(outcome.config, tunable)
+            unkept = self._keep_value(tunable, outcome.value)
+            log.log(logging.WARNING if unkept else logging.INFO, "GCS parameter %s%s",
+                    text, unkept)
+            self.session.statustext(text + unkept, WARNING if unkept else INFO)
+        self._send_param(tunable)
+
+    def _apply(self, config: Config, tunable: Tunable) -> str:
+        """Fly on `config` from now on; what is left for later, if anything, as text."""
+        self.config = config
+        settings = sequencer_settings(config)
+        self.sequencer.settings = settings
+        self.sequencer.flight.settings = settings
+        if tunable.key == "guidance.cruise_speed_m_s":
+            # As a DO_CHANGE_SPEED would: the latest word on the speed wins, at once.
+            self.sequencer.flight.speed_m_s = config.guidance.cruise_speed_m_s
+        if tunable.key == "planning.margin_m":
+            if self._rebuild_planner is None:
+                return "; planner: at the next start"
+            self._rebuild_planner(config)
+        return ""
+
+    def _keep_value(self, tunable: Tunable, value: float) -> str:
+        """'' when kept (or when nothing keeps values), else why not, as text."""
+        if self._keep is None:
+            return ""
+        try:
+            self._keep(tunable.key, value)
+        except (OSError, ValueError) as err:
+            return f"; not kept: {err}"
+        return ""
+
+    def _send_param(self, tunable: Tunable) -> None:
+        self.session.param_value(tunable.name, value_of(self.config, tunable),
+                                 TUNABLES.index(tunable), len(TUNABLES))
 
     def _check_param(self, param: ParamValue) -> None:
         """Warn, once per answer, about an autopilot setting that makes a dead daemon unsafe;
@@ -210,6 +339,10 @@ class Companion:
         self._map_t_s = map_t_s
         self._frame_cadence.seen(frame_t_s)
         self._map_cadence.seen(map_t_s)
+
+    def on_clearance(self, clearance_m: float | None) -> None:
+        """Perception's distance to the nearest mapped obstacle (inf: none near)."""
+        self._clearance_m = clearance_m
 
     def on_obstacle_sectors(self, sectors: ObstacleSectors) -> None:
         """The backstop: OBSTACLE_DISTANCE for the autopilot's own proximity avoidance."""

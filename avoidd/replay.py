@@ -24,6 +24,7 @@ from avoidd.mapping.snapshot import MapSnapshot
 from avoidd.mavlink.timesync import TimeSync
 from avoidd.perception.pipeline import PendingFrames, PerceptionPipeline, PerceptionStats
 from avoidd.perception.pose_ring import PoseSample
+from avoidd.progress import Progress
 from avoidd.sensing.frame import FrameError
 from avoidd.sensing.recording import RecordingError, read_tlog
 from avoidd.sensing.replay_source import ReplaySource
@@ -80,11 +81,12 @@ FrameHook = Callable[[PerceptionPipeline, float, "tuple[float, float, float] | N
 
 
 def replay_recording(folder: Path, config: Config,
-                     after_frame: FrameHook | None = None) -> ReplayResult:
+                     after_frame: FrameHook | None = None,
+                     on_frame: Callable[[int, int], None] | None = None) -> ReplayResult:
     """Replay `folder` with `config`'s mount, filters and map; RecordingError or FrameError
     when the folder is not a usable recording (a half-written last line or message, as a
     crash leaves, is skipped). `after_frame` sees the map as it was after each frame (the
-    report samples it)."""
+    report samples it); `on_frame(done, total)` after each frame: progress."""
     folder = Path(folder)
     source = ReplaySource(folder)
     source.open()
@@ -122,6 +124,8 @@ def replay_recording(folder: Path, config: Config,
         pending.offer(frame, now)
         if after_frame is not None:
             after_frame(pipeline, frame.t_s, poses[-1].position_ned if poses else None)
+        if on_frame is not None:
+            on_frame(frames, len(source))
     feed_until(math.inf)
     pending.offer(None, math.inf)  # the recording is over: place the last frame as it is
     track = np.array([p.position_ned for p in poses], float).reshape(-1, 3)
@@ -174,7 +178,11 @@ def main(args: argparse.Namespace) -> int:
     """`avoidd replay DIR [--config FILE] [--png OUT.png]`: 0, or 2 with the problem."""
     try:
         config = default_config() if args.config is None else load_config(args.config)
-        result = replay_recording(args.folder, config)
+        bar = Progress("frames")
+        try:
+            result = replay_recording(args.folder, config, on_frame=bar.update)
+        finally:
+            bar.close()
     except (ConfigError, RecordingError, FrameError) as err:
         print(f"avoidd replay: {err}", file=sys.stderr)
         return 2
