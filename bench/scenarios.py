@@ -15,7 +15,13 @@ altitude band and under any ceiling), mission time, replans and their latency (m
 to the first setpoint of the new path), and CPU; then a summary of both modes side by side,
 one row per shipped world and per generated kind, and a PNG per run in --out. Figures are
 measured on this machine in one run, not asserted. The last line is one JSON object, with
-figures per kind and per world under "per_kind".
+figures per kind and per world under "per_kind". With their confidence, overall and under
+"by_kind" (per shipped world and generated kind): `flights`, `finished`, `collisions`,
+`collision_rate` and its one-sided 95 % exact upper bound `collision_rate_upper95`,
+`finished_rate` and `finished_rate_lower95` (avoidd.sim.confidence), the worst clearance's
+percentiles `min_clearance_m_p1/p5/p50`, and `path_ratio_p50/p95/p99` and
+`time_ratio_p50/p95/p99` (the time from the take-off top to the goal over the optimum flown
+at the cruise speed).
 
 --compute wall (the default) charges each plan the wall time it took here, so latencies are
 this machine's and vary with its load; --compute model prices the planner's counted work
@@ -36,6 +42,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from avoidd.config import Config, load_config  # noqa: E402
+from avoidd.sim.confidence import lower_bound, percentiles, rate, upper_bound  # noqa: E402
 from avoidd.sim.scenario import (  # noqa: E402
     WORLDS,
     RunResult,
@@ -57,6 +64,8 @@ COLUMNS = [
     ("p50", "replan p50 ms", ".0f"), ("p95", "replan p95 ms", ".0f"),
     ("cpu", "cpu/sim", ".2f"), ("wall", "wall s", ".1f"),
 ]
+CLEARANCE_PERCENTILES = (1, 5, 50)  # the worst clearances are the tail that matters
+RATIO_PERCENTILES = (50, 95, 99)
 
 
 def _row(r: RunResult) -> dict:
@@ -160,6 +169,8 @@ def main() -> int:
     summary = {**_summary(results), "compute": args.compute}
     print()
     print(_side_by_side(results))
+    print()
+    print(_confidence_table(summary))
     print(f"\nsuite wall time {time.perf_counter() - started:.0f} s; PNGs in {args.out}"
           if out else "")
     print(json.dumps(summary))
@@ -261,7 +272,52 @@ def _summary(results: list[RunResult]) -> dict:
         "cpu_per_sim_s_median": round(median([r.cpu_s / max(r.sim_s, 1e-9) for r in ours]), 3),
         "per_kind": {group: _group_figures([r for r in ours if r.scenario.group == group])
                      for group in dict.fromkeys(r.scenario.group for r in ours)},
+        **_confidence_figures(ours),
+        "by_kind": {group: _confidence_figures([r for r in ours if r.scenario.group == group])
+                    for group in dict.fromkeys(r.scenario.group for r in ours)},
     }
+
+
+def _confidence_figures(runs: list[RunResult]) -> dict:
+    """Flights, finished and collisions with their rates and one-sided 95 % exact bounds
+    (avoidd.sim.confidence), and the percentiles of the worst clearance and of the path and
+    time over the optimum: what these flights say with confidence."""
+    flights, done = len(runs), sum(r.finished for r in runs)
+    hits = sum(r.collided for r in runs)
+    return {
+        "flights": flights, "finished": done, "collisions": hits,
+        "collision_rate": _rounded(rate(hits, flights)),
+        "collision_rate_upper95": _rounded(upper_bound(hits, flights)),
+        "finished_rate": _rounded(rate(done, flights)),
+        "finished_rate_lower95": _rounded(lower_bound(done, flights)),
+        **percentiles([r.min_clearance_m for r in runs], CLEARANCE_PERCENTILES,
+                      "min_clearance_m"),
+        **percentiles([r.path_ratio for r in runs], RATIO_PERCENTILES, "path_ratio"),
+        **percentiles([r.time_ratio for r in runs], RATIO_PERCENTILES, "time_ratio"),
+    }
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 6)
+
+
+def _confidence_table(summary: dict) -> str:
+    """One row per shipped world and generated kind, and one for all: the rates with their
+    bounds and the percentiles, as in the JSON line's "by_kind"."""
+    rows = [{"kind": kind, **figures} for kind, figures in summary["by_kind"].items()]
+    rows.append({**summary, "kind": "all"})
+    percent = lambda v: f"{100 * v:.2f} %"  # noqa: E731
+    columns = [("kind", "kind", "s"), ("flights", "flights", "d"),
+               ("finished", "done", "d"), ("collisions", "hits", "d"),
+               ("collision_rate", "hit rate", percent),
+               ("collision_rate_upper95", "hit <= (95 %)", percent),
+               ("finished_rate", "done rate", percent),
+               ("finished_rate_lower95", "done >= (95 %)", percent)]
+    columns += [(f"min_clearance_m_p{q:g}", f"clear p{q:g} m", ".2f")
+                for q in CLEARANCE_PERCENTILES]
+    columns += [(f"{what}_ratio_p{q:g}", f"{what}/opt p{q:g}", ".2f")
+                for what in ("path", "time") for q in RATIO_PERCENTILES[:2]]
+    return format_table(rows, columns)
 
 
 def _group_figures(runs: list[RunResult]) -> dict:

@@ -110,6 +110,9 @@ class RunResult:
     optimum_points: list[tuple[float, float, float]] = field(repr=False)
     world: World = field(repr=False)
     error: str = ""
+    # Time from the take-off top to the goal over the optimum flown at the cruise speed
+    # (guidance.cruise_speed_m_s): 1.0 is the optimum at cruise, never reachable exactly.
+    time_ratio: float = math.nan
 
     @property
     def path_ratio(self) -> float:
@@ -288,7 +291,9 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         reactions_ms=[x * 1000.0 for x in reactions], contacts_seen=contacts[0],
         contacts_unseen=contacts[1], cpu_s=cpu_s, wall_s=wall_s,
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
-        waypoints=legs, optimum_points=optimum_points, world=world, error=error)
+        waypoints=legs, optimum_points=optimum_points, world=world, error=error,
+        time_ratio=from_top_s(track, legs) * config.guidance.cruise_speed_m_s / optimum_m
+        if optimum_m > 0 else math.nan)
 
 
 def _flown_legs(route: list) -> list[tuple[float, float, float]]:
@@ -308,8 +313,27 @@ def flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     ends at the first sample within `_ARRIVED_M` of the last waypoint. The straight gaps
     from the top to the first sample and from the last one to the waypoint are added, so
     the length is that of a route from point to point, as the optimum's is."""
-    if not track or len(legs) < 2:
+    span = _flown_span(track, legs)
+    if span is None:
         return math.nan, math.nan
+    armed, start, end, gaps = span
+    length = gaps + track_length_m(track[start:end + 1])
+    return length, track[end].t_s - track[armed].t_s
+
+
+def from_top_s(track: list[TrackSample], legs: list) -> float:
+    """Seconds from the take-off top to arriving at the last waypoint (as `flown` places
+    both): the time the optimum's length is flown in, without the climb."""
+    span = _flown_span(track, legs)
+    return math.nan if span is None else track[span[2]].t_s - track[span[1]].t_s
+
+
+def _flown_span(track: list[TrackSample], legs: list) -> tuple[int, int, int, float] | None:
+    """(armed, take-off top, arrival) sample indices and the straight gaps' length from the
+    top to its sample and from the arrival's sample to the waypoint; None without a track
+    or legs."""
+    if not track or len(legs) < 2:
+        return None
     pos = np.array([(s.north_m, s.east_m, s.down_m) for s in track])
     first, last = np.asarray(legs[0], float), np.asarray(legs[-1], float)
     armed = next((i for i, s in enumerate(track) if s.armed), 0)
@@ -319,9 +343,8 @@ def flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     d_last = np.linalg.norm(pos[start:] - last, axis=1)
     near = np.nonzero(d_last <= _ARRIVED_M)[0]
     end = start + (int(near[0]) if len(near) else int(np.argmin(d_last)))
-    length = (float(np.linalg.norm(pos[start] - first)) + track_length_m(track[start:end + 1])
-              + float(d_last[end - start]))
-    return length, track[end].t_s - track[armed].t_s
+    gaps = float(np.linalg.norm(pos[start] - first)) + float(d_last[end - start])
+    return armed, start, end, gaps
 
 
 def p95(values: list[float]) -> float:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
 
-from avoidd.sim.scenario import WORLDS, ScenarioError
+from avoidd.sim.confidence import lower_bound, upper_bound
+from avoidd.sim.scenario import WORLDS, RunResult, Scenario, ScenarioError
 from avoidd.sim.worldgen import KINDS, generate, write_generated
 
 _PATH = Path(__file__).parents[2] / "bench" / "scenarios.py"
@@ -46,3 +48,40 @@ def test_names_kinds_and_files(tmp_path: Path) -> None:
 def test_bad_lists_say_what_is_wrong(kw: dict, what: str) -> None:
     with pytest.raises((ValueError, ScenarioError), match=what):
         bench._world_list(_args(**kw))
+
+
+def _result(world: str, seed: int, *, collided: bool = False, finished: bool = True,
+            clear: float = 0.5, flown: float = 12.0, time_ratio: float = 1.2) -> RunResult:
+    return RunResult(
+        scenario=Scenario(world, seed), finished=finished, collided=collided,
+        min_clearance_m=clear, flown_m=flown, optimum_m=10.0, mission_s=9.0, replans=1,
+        failures=0, latencies_ms=[100.0], brake_latencies_ms=[], reactions_ms=[],
+        contacts_seen=0, contacts_unseen=0, cpu_s=1.0, wall_s=1.0, sim_s=10.0, texts=[],
+        track=[], paths=[], waypoints=[], optimum_points=[], world=None,  # type: ignore
+        error="" if finished else "the mission did not end", time_ratio=time_ratio)
+
+
+def test_the_summary_gives_rates_with_their_bounds_overall_and_per_kind() -> None:
+    thin = [_result(f"gen:thin:{i}", 0, clear=0.1 * i, flown=10.0 + i) for i in range(10)]
+    window = [_result("gen:window:0", s, collided=s == 0, finished=s != 1, clear=-0.1 * s)
+              for s in range(4)]
+    summary = bench._summary(thin + window)
+    assert summary["runs"] == 14 and "per_kind" in summary and "min_clearance_m" in summary
+    assert summary["collision_rate"] == pytest.approx(1 / 14, abs=1e-6)
+    assert summary["collision_rate_upper95"] == pytest.approx(upper_bound(1, 14), abs=1e-6)
+    assert summary["finished_rate"] == pytest.approx(13 / 14, abs=1e-6)
+    assert summary["finished_rate_lower95"] == pytest.approx(lower_bound(13, 14), abs=1e-6)
+    by_kind = summary["by_kind"]
+    assert set(by_kind) == {"gen:thin", "gen:window"}
+    thin_figures = by_kind["gen:thin"]
+    assert thin_figures["flights"] == 10 and thin_figures["collisions"] == 0
+    assert thin_figures["collision_rate"] == 0.0
+    assert thin_figures["collision_rate_upper95"] == pytest.approx(1 - 0.05 ** 0.1, abs=1e-6)
+    assert thin_figures["min_clearance_m_p5"] == 0.0  # nearest rank: the worst of ten
+    assert thin_figures["min_clearance_m_p50"] == 0.4
+    assert thin_figures["path_ratio_p50"] == 1.4 and thin_figures["path_ratio_p99"] == 1.9
+    assert thin_figures["time_ratio_p95"] == 1.2
+    assert by_kind["gen:window"]["collisions"] == 1 and by_kind["gen:window"]["finished"] == 3
+    table = bench._confidence_table(summary)
+    assert "gen:thin" in table and "25.89 %" in table and table.splitlines()[-1].startswith("all")
+    json.dumps(summary)  # the last line is JSON
