@@ -64,6 +64,7 @@ from avoidd.planning.service import InlinePlanning  # noqa: E402
 from avoidd.safety.health import Action  # noqa: E402
 from avoidd.settings_from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.sim.assessment import clearance  # noqa: E402
+from avoidd.sim.flyaway import max_deviation, stopping_m  # noqa: E402
 from avoidd.sim.harness import Pipe  # noqa: E402
 from avoidd.sim.in_memory import Flight, FlightError, make_flight, wire_perception  # noqa: E402
 from avoidd.sim.onboard import OnboardPerception  # noqa: E402
@@ -338,13 +339,6 @@ def _inject(fault: Fault, ctx: Context) -> float | None:
 
 # -- judging ---------------------------------------------------------------------------------
 
-def stopping_m(speed_m_s: float, config: Config, options: SimOptions) -> float:
-    """How far a vehicle at `speed_m_s` may go once the daemon stops flying it."""
-    brake = 0.5 * options.max_accel_m_s2
-    return (speed_m_s * options.guid_timeout_s + speed_m_s ** 2 / (2.0 * brake)
-            + config.guidance.max_lead_m)
-
-
 def judge(fault: Fault, ctx: Context, items: list[MissionItem], onset: float | None,
           error: str, wall_s: float, pipes: dict[str, Pipe]) -> Run:
     f, config = ctx.flight, ctx.config
@@ -352,7 +346,8 @@ def judge(fault: Fault, ctx: Context, items: list[MissionItem], onset: float | N
     options = f.sim.options
     samples = ctx.monitor.samples
     seen = clearance(f.sim.track, f.world, airframe_half_m(config))
-    deviation = _max_deviation(samples, mission_route(items, options.home), f.log.paths)
+    deviation = max_deviation([(s.t_s, s.pos, s.flying) for s in samples[::5]],
+                              mission_route(items, options.home), f.log.paths)
     top = max((s.speed_m_s for s in samples if s.flying), default=0.0)
     travel = bound = safe = None
     safe_by = "-"
@@ -420,34 +415,6 @@ def _fly_through_safe(samples: list[Sample]) -> tuple[float | None, str]:
             began = None
         was_holding = holding
     return (None, "never") if began is not None else worst
-
-
-def _max_deviation(samples: list[Sample], route: list,
-                   planned: list[tuple[float, tuple, str]]) -> float:
-    """The largest distance of the true position, in the air, from the mission route and
-    every path planned up to then."""
-    paths = sorted(((t, np.asarray(points, float)) for t, points, _ in planned),
-                   key=lambda p: p[0])
-    shapes = [np.asarray(route, float)]
-    worst, k = 0.0, 0
-    for s in samples[::5]:
-        while k < len(paths) and paths[k][0] <= s.t_s:
-            shapes.append(paths[k][1])
-            k += 1
-        if s.flying:
-            p = np.asarray(s.pos)
-            worst = max(worst, min(_to_polyline(p, shape) for shape in shapes))
-    return worst
-
-
-def _to_polyline(p: np.ndarray, points: np.ndarray) -> float:
-    if len(points) == 1:
-        return float(np.linalg.norm(p - points[0]))
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-12)
-    u = np.clip(np.sum((p - a) * ab, axis=1) / length2, 0.0, 1.0)
-    return float(np.min(np.linalg.norm(a + u[:, None] * ab - p, axis=1)))
 
 
 def _mission_s(f: Flight) -> float:

@@ -2,9 +2,9 @@
 seeds, flown in memory with the simulated camera, perception and planning on board, in our
 mode and in the thesis's stop-and-go mode on the same seeds, judged against the true world.
 
-Run: .venv/bin/python bench/scenarios.py [--quick] [--seeds N] [--jobs J] [--out DIR]
-  [--worlds NAMES] [--kinds KINDS|all] [--gen-count N] [--gen-seeds N]
-  [--world FILE [--mission FILE]]
+Run: .venv/bin/python bench/scenarios.py [--quick] [--seeds N] [--seed S] [--jobs J]
+  [--ray [ADDRESS]] [--out DIR] [--worlds NAMES] [--kinds KINDS|all] [--gen-count N]
+  [--gen-seeds N] [--world FILE [--mission FILE]] [--no-png] [--no-repro]
 --worlds takes shipped names, gen:KIND (--gen-count worlds of that kind, gen:KIND:0 up) and
 gen:KIND:SEED; --kinds adds gen:KIND for each kind named (all: every kind); --world flies a
 world file with its mission (default: the .waypoints file beside it), repeatable. With none
@@ -23,6 +23,16 @@ percentiles `min_clearance_m_p1/p5/p50`, and `path_ratio_p50/p95/p99` and
 `time_ratio_p50/p95/p99` (the time from the take-off top to the goal over the optimum flown
 at the cruise speed).
 
+Every failed flight (a collision, a fly-away: further off everything planned than it can
+stop in, or an unfinished mission) leaves a folder in DIR/failures/<world>_<seed>_<mode>:
+the world and mission as flown, the config, flight.json (seed and verdict), the PNG, a
+recording of the flight flown again (`avoidd replay DIR/recording`), and repro.sh, which
+flies exactly that flight again (avoidd.sim.repro). The summary lists them worst first.
+--seed S flies only seed S. --ray flies each run as a Ray task (avoidd.sim.sweep), on the
+cluster at ADDRESS or a local instance, results streaming back with done / total, failures
+so far and the ETA; the same seeds give the same figures as the local pool with --compute
+model.
+
 --compute wall (the default) charges each plan the wall time it took here, so latencies are
 this machine's and vary with its load; --compute model prices the planner's counted work
 instead (avoidd.planning.compute), and every run repeats exactly, as in the tests.
@@ -36,13 +46,22 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-from avoidd.config import Config, load_config  # noqa: E402
+from avoidd.config import load_config  # noqa: E402
 from avoidd.sim.confidence import lower_bound, percentiles, rate, upper_bound  # noqa: E402
+from avoidd.sim.repro import (  # noqa: E402
+    FAILURES_DIR,
+    describe,
+    failure,
+    folder_name,
+    repro_script,
+    worst_first,
+)
 from avoidd.sim.scenario import (  # noqa: E402
     WORLDS,
     RunResult,
@@ -50,11 +69,19 @@ from avoidd.sim.scenario import (  # noqa: E402
     ScenarioError,
     median,
     p95,
-    run_scenario,
     scenario_source,
 )
-from avoidd.sim.scenario_plot import format_table, write_run_png  # noqa: E402
-from avoidd.sim.worldgen import KINDS, file_stem, is_generated, parse_name  # noqa: E402
+from avoidd.sim.scenario_plot import format_table  # noqa: E402
+from avoidd.sim.sweep import (  # noqa: E402
+    Job,
+    Outcome,
+    Progress,
+    SweepError,
+    run_local,
+    run_ray,
+    write_files,
+)
+from avoidd.sim.worldgen import KINDS, is_generated, parse_name  # noqa: E402
 from bench._workers import one_process_per_core  # noqa: E402
 
 COLUMNS = [
@@ -77,22 +104,6 @@ def _row(r: RunResult) -> dict:
         "replans": r.replans, "p50": lat[len(lat) // 2] if lat else math.nan,
         "p95": r.replan_p95_ms, "cpu": r.cpu_s / max(r.sim_s, 1e-9), "wall": r.wall_s,
     }
-
-
-def _run(job: tuple[Scenario, str | None, str, Config | None, float]) -> RunResult:
-    scenario, out, compute, config, timeout_s = job
-    result = run_scenario(scenario, config=config, compute=compute, timeout_s=timeout_s)
-    if out is not None:
-        s = scenario
-        kinds = ["planned" if reason == "new" else "replanned" for _, _, reason in result.paths]
-        write_run_png(Path(out) / f"{file_stem(s.label)}_{s.seed}_{s.mode}.png",
-                      world=result.world,
-                      track=result.track, waypoints_ned=result.waypoints,
-                      paths=[(t, pts, k) for (t, pts, _), k in zip(result.paths, kinds)],
-                      title=f"{s.label} seed {s.seed} ({s.mode})",
-                      optimum_points=result.optimum_points)
-    result.world = None  # type: ignore[assignment]  # open3d scenes do not cross processes
-    return result
 
 
 def main() -> int:
@@ -123,7 +134,15 @@ def main() -> int:
                         help="runs in parallel (each in its own process); default 1, which "
                              "keeps wall-clock latencies honest, or one per core with --quick")
     parser.add_argument("--out", type=Path, default=Path("out/scenarios"))
-    parser.add_argument("--no-png", action="store_true")
+    parser.add_argument("--no-png", action="store_true", help="no PNG per run")
+    parser.add_argument("--no-repro", action="store_true",
+                        help="no folder per failed flight (see above)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="fly only this seed (of every world named)")
+    parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="fly each run as a Ray task: on the cluster at ADDRESS (auto: "
+                             "the one `ray start` runs here), or without one on a local Ray "
+                             "instance of every core; needs avoidd[scale]")
     parser.add_argument("--compute", choices=("wall", "model"), default="wall",
                         help="what planning costs in simulated time (see above)")
     parser.add_argument("--timeout-s", type=float, default=240.0,
@@ -138,6 +157,8 @@ def main() -> int:
     if args.gen_count is None:
         args.gen_count = 1 if args.quick else 10
     modes = [m for m in args.modes.split(",") if m]
+    if args.seed is not None and args.seed < 0:
+        parser.error(f"--seed: must be 0 or more, not {args.seed}")
     try:
         worlds = _world_list(args)
     except (ValueError, ScenarioError) as err:
@@ -148,22 +169,22 @@ def main() -> int:
     thesis_seeds = seeds if args.thesis_seeds is None else min(seeds, args.thesis_seeds)
     config = load_config(args.config) if args.config else None
     gen_seeds = seeds if args.gen_seeds is None else args.gen_seeds
-    jobs = [(Scenario(w, seed, mode, mission=m), out, args.compute, config, args.timeout_s)
-            for seed in range(max(seeds, gen_seeds)) for w, m in worlds
-            if seed < (gen_seeds if is_generated(w) else seeds)
-            for mode in modes if mode != "thesis" or seed < thesis_seeds]
+    seed_list = range(max(seeds, gen_seeds)) if args.seed is None else [args.seed]
+    scenarios = [Scenario(w, seed, mode, mission=m) for seed in seed_list for w, m in worlds
+                 if args.seed is not None or seed < (gen_seeds if is_generated(w) else seeds)
+                 for mode in modes
+                 if mode != "thesis" or args.seed is not None or seed < thesis_seeds]
+    jobs = [Job(i, s, args.compute, config, args.timeout_s, png=out is not None,
+                repro=not args.no_repro) for i, s in enumerate(scenarios)]
     started = time.perf_counter()
     if args.jobs is None:
         args.jobs = (os.cpu_count() or 1) if args.quick else 1
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = []
-        for r in pool.map(_run, jobs):
-            results.append(r)
-            row = _row(r)
-            print(f"  {row['world']:<20} seed {row['seed']:>2} {row['mode']:<6} "
-                  f"{'ok' if r.finished else 'UNFINISHED'} clear {r.min_clearance_m:5.2f} m "
-                  f"ratio {r.path_ratio:5.3f} mission {r.mission_s:5.1f} s "
-                  f"replans {r.replans:2d}{'  ' + r.error if r.error else ''}", flush=True)
+    try:
+        outcomes = run_local(jobs, args.jobs) if args.ray is None else run_ray(jobs, args.ray)
+        results = _fly_all(outcomes, len(jobs), args.out, started, args.compute,
+                           args.timeout_s)
+    except SweepError as err:
+        parser.error(str(err))
     print()
     print(format_table([_row(r) for r in results], COLUMNS))
     summary = {**_summary(results), "compute": args.compute}
@@ -171,10 +192,57 @@ def main() -> int:
     print(_side_by_side(results))
     print()
     print(_confidence_table(summary))
+    failed = worst_first(results)
+    if failed:
+        print(f"\n{len(failed)} failed flights, worst first (each a folder with repro.sh):")
+        for r in failed:
+            print(f"  {r.scenario.label} seed {r.scenario.seed} {r.scenario.mode}: "
+                  f"{describe(r)}"
+                  + ("" if args.no_repro else
+                     f"\n    bash {args.out / FAILURES_DIR / folder_name(r.scenario)}/repro.sh"))
+    summary["failed"] = [{"world": r.scenario.world, "seed": r.scenario.seed,
+                          "mode": r.scenario.mode, "failure": failure(r),
+                          "min_clearance_m": round(r.min_clearance_m, 3)} for r in failed]
     print(f"\nsuite wall time {time.perf_counter() - started:.0f} s; PNGs in {args.out}"
           if out else "")
     print(json.dumps(summary))
     return 0
+
+
+def _fly_all(outcomes: Iterator[Outcome], total: int, out_dir: Path, started: float,
+             compute: str, timeout_s: float) -> list[RunResult]:
+    """Every outcome as it comes: its files under `out_dir` (a failure's repro.sh written
+    here, where the checkout is known), a line per run with the progress, or on a terminal
+    the progress on one line of its own; the results in the suite's order."""
+    progress = Progress(total)
+    tty = sys.stderr.isatty()
+    done: list[Outcome] = []
+    for o in outcomes:
+        write_files(out_dir, o.files)
+        r = o.result
+        if failure(r) is not None and any(n.startswith(FAILURES_DIR) for n in o.files):
+            folder = out_dir / FAILURES_DIR / folder_name(r.scenario)
+            script = folder / "repro.sh"
+            script.write_text(repro_script(r, compute, timeout_s, ROOT, sys.executable))
+            script.chmod(0o755)
+        done.append(o)
+        progress.add([r])
+        row = _row(r)
+        line = (f"  {row['world']:<20} seed {row['seed']:>2} {row['mode']:<6} "
+                f"{'ok' if r.finished else 'UNFINISHED'} clear {r.min_clearance_m:5.2f} m "
+                f"ratio {r.path_ratio:5.3f} mission {r.mission_s:5.1f} s "
+                f"replans {r.replans:2d}{'  ' + r.error if r.error else ''}")
+        status = progress.line(time.perf_counter() - started)
+        if tty:
+            sys.stderr.write("\r\x1b[K")
+            print(line, flush=True)
+            sys.stderr.write(status)
+            sys.stderr.flush()
+        else:
+            print(f"{line}  {status}", flush=True)
+    if tty:
+        sys.stderr.write("\r\x1b[K")
+    return [o.result for o in sorted(done, key=lambda o: o.index)]
 
 
 def _world_list(args: argparse.Namespace) -> list[tuple[str, str | None]]:

@@ -118,6 +118,7 @@ class FrameWriter:
         # PNG level 1: frames are written at camera rate; higher levels cost time for little.
         self._png_params = [cv2.IMWRITE_PNG_COMPRESSION, png_compression]
         self.frames = 0
+        self.bytes = 0  # the frames' PNGs
 
     def add(self, frame: DepthFrame) -> None:
         name = f"{FRAMES_DIR}/{self.frames:08d}.png"
@@ -128,6 +129,8 @@ class FrameWriter:
         self._index.write(json.dumps(line) + "\n")
         self._index.flush()
         self.frames += 1
+        with contextlib.suppress(OSError):
+            self.bytes += (self.folder / name).stat().st_size
 
     def close(self) -> None:
         self._index.close()
@@ -258,11 +261,16 @@ class BackgroundTlogWriter:
 
 class Recorder:
     """Both halves in one process (tests, tools); `add_frame` and `add_mavlink` may be
-    interleaved freely."""
+    interleaved freely. With `max_frame_bytes`, frames stop being kept once their PNGs
+    pass it (`frames_cut_s` says from when); a replay maps the flight up to there."""
 
-    def __init__(self, folder: str | Path, png_compression: int = 1) -> None:
+    def __init__(self, folder: str | Path, png_compression: int = 1,
+                 clock_to_wall_s: float = 0.0, own_component_id: int | None = None,
+                 max_frame_bytes: int | None = None) -> None:
         self.folder = Path(folder)
-        self._tlog = TlogWriter(folder)
+        self.max_frame_bytes = max_frame_bytes
+        self.frames_cut_s: float | None = None
+        self._tlog = TlogWriter(folder, clock_to_wall_s, own_component_id)
         try:
             self._frames = FrameWriter(folder, png_compression)
         except RecordingError:
@@ -278,10 +286,20 @@ class Recorder:
         return self._tlog.messages
 
     def add_frame(self, frame: DepthFrame) -> None:
+        if self.frames_cut_s is not None:
+            return
+        if self.max_frame_bytes is not None and self._frames.bytes >= self.max_frame_bytes:
+            self.frames_cut_s = frame.t_s
+            return
         self._frames.add(frame)
 
-    def add_mavlink(self, data: bytes, t_s: float) -> None:
-        self._tlog.add(data, t_s)
+    def add_mavlink(self, data: bytes, t_s: float, sent: bool = False) -> None:
+        self._tlog.add(data, t_s, sent)
+
+    @property
+    def bytes(self) -> int:
+        """The tlog's bytes so far (the frames' are on disk, counted by the caller)."""
+        return self._tlog.bytes
 
     def close(self) -> None:
         self._frames.close()

@@ -14,10 +14,11 @@ from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.leg_flight import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
 from avoidd.planning.service import InlinePlanning
+from avoidd.sensing.recording import Recorder
 from avoidd.settings_from_config import make_replanner
 from avoidd.sim.flight_log import FlightLog
 from avoidd.sim.gcs import GroundStation
-from avoidd.sim.harness import Harness, Pipe
+from avoidd.sim.harness import Harness, Peer, Pipe
 from avoidd.sim.onboard import OnboardPerception
 from avoidd.sim.options import SimOptions
 from avoidd.sim.report import FlightSummary, summarize
@@ -107,14 +108,16 @@ def blind_config(config: Config | None = None) -> Config:
 def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
                 config: Config | None = None, options: SimOptions | None = None,
                 world: World | None = None, camera_fps: float = 15.0,
-                compute: str = "model") -> Flight:
+                compute: str = "model", recorder: Recorder | None = None) -> Flight:
     """A vehicle on the ground with the daemon core and a ground station linked to it.
 
     With a `world`, the simulated camera and the real perception and planning run on board
     (`avoidd.sim.onboard`), on the simulated clock; without one the flight is blind and the
     straight-line planner flies the mission (tests of the MAVLink side). Planning costs
     simulated time: `compute="model"` prices its work, so a flight is the same on every run;
-    "wall" takes the wall time it took (avoidd.planning.compute)."""
+    "wall" takes the wall time it took (avoidd.planning.compute). With a `recorder`, the
+    daemon's MAVLink both ways and every depth frame it read are recorded, as `avoidd
+    record` does, so `avoidd replay` rebuilds the flight's map."""
     sim = SimVehicle(options or SimOptions(ekf_ready_s=2.0))
     harness = Harness(sim, step_s=0.01)
     onboard = None
@@ -130,12 +133,35 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
         companion = Companion(config, harness.now, onboard.poses, planning, observer=log)
         wire_perception(harness, onboard, companion)
     gcs = GroundStation(now=harness.now, signing_key=sim.options.signing_key)
-    channel = harness.attach(companion, up=up, down=down)
+    peer: Peer = companion
+    if recorder is not None:
+        peer = _RecordedPeer(companion, recorder)
+        if onboard is not None:
+            onboard.record = recorder.add_frame
+    channel = harness.attach(peer, up=up, down=down)
     harness.attach(gcs)
     if not harness.run_until(lambda: companion.link_up and gcs.vehicle_mode is not None, 5):
         raise FlightError("the daemon never heard the vehicle")
     return Flight(harness, sim, companion, gcs, channel, world=world, onboard=onboard,
                   log=log)
+
+
+class _RecordedPeer:
+    """The companion as the harness sees it, every byte it receives and sends recorded."""
+
+    def __init__(self, peer: Peer, recorder: Recorder) -> None:
+        self.peer = peer
+        self.recorder = recorder
+
+    def receive(self, data: bytes, now: float) -> None:
+        self.recorder.add_mavlink(data, now)
+        self.peer.receive(data, now)
+
+    def poll(self, now: float) -> bytes:
+        data = self.peer.poll(now)
+        if data:
+            self.recorder.add_mavlink(data, now, sent=True)
+        return data
 
 
 def wire_perception(harness: Harness, onboard: OnboardPerception,

@@ -12,6 +12,7 @@ nothing or the same image again, and a worker starved of time (`starve_every`,
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 
 from avoidd.clock import SAME_TIME_S
 from avoidd.config import Config
@@ -79,6 +80,7 @@ class OnboardPerception:
         self._due_frames = 0
         self._busy_until: deque[float] = deque()  # each read frame's loop ends then
         self._next_poll_s = 0.0  # the worker's read times out then, if no frame comes
+        self.record: Callable[[DepthFrame], None] | None = None  # each frame read, if set
 
     @property
     def pipeline(self) -> PerceptionPipeline:
@@ -149,6 +151,8 @@ class OnboardPerception:
         self._last_depth = depth
         self._seq += 1
         frame = DepthFrame.checked(depth, self.intrinsics, now, self._seq)
+        if self.record is not None:
+            self.record(frame)
         news = self.core.add_frame(frame, now)
         self.sectors = news.sectors or self.sectors
         self.frames += 1

@@ -25,8 +25,10 @@ from avoidd.config import Config, default_config
 from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
 from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
+from avoidd.sensing.recording import Recorder
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import Clearance, clearance, track_length_m
+from avoidd.sim.flyaway import max_deviation, stopping_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world
 from avoidd.sim.options import SimOptions
@@ -113,6 +115,14 @@ class RunResult:
     # Time from the take-off top to the goal over the optimum flown at the cruise speed
     # (guidance.cruise_speed_m_s): 1.0 is the optimum at cruise, never reachable exactly.
     time_ratio: float = math.nan
+    # The true track's furthest from the mission route and every planned path, and the
+    # stopping distance at the flight's top speed (avoidd.sim.flyaway): past it, a fly-away.
+    max_deviation_m: float = math.nan
+    corridor_m: float = math.nan
+
+    @property
+    def flyaway(self) -> bool:
+        return self.max_deviation_m > self.corridor_m
 
     @property
     def path_ratio(self) -> float:
@@ -207,15 +217,16 @@ def _jitter_goal(items: list[MissionItem], home: GeoPoint, rng: np.random.Genera
 
 def run_scenario(scenario: Scenario, *, config: Config | None = None,
                  camera_fps: float = CAMERA_FPS, timeout_s: float = 240.0,
-                 compute: str = "model") -> RunResult:
+                 compute: str = "model", recorder: Recorder | None = None) -> RunResult:
     """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it. `compute`
-    as for make_flight: "model" repeats exactly, "wall" measures this machine."""
+    and `recorder` as for make_flight: "model" repeats exactly, "wall" measures this
+    machine."""
     config = scenario_config(scenario.mode, config)
     world, items = load_scenario(scenario, config)
     options = scenario_options(scenario, world.spec.home)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps,
-                         compute=compute)
+                         compute=compute, recorder=recorder)
     error = ""
     try:
         flight.upload(items)
@@ -275,6 +286,11 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     reactions = reaction_times_s(
         track, world, sorted(log.brakes_s + replans_s), config.perception.max_depth_m, fov,
         airframe_half_m(config)[1])
+    in_air = [s for s in track if s.armed and not s.landed]
+    deviation = max_deviation(
+        [(s.t_s, (s.north_m, s.east_m, s.down_m), True) for s in in_air[::2]],
+        mission_route(items, flight.sim.options.home), log.paths)
+    top = max((math.hypot(s.vn_m_s, s.ve_m_s) for s in in_air), default=0.0)
     contacts = (0, 0)
     if seen.collided and world.spec.moving:
         half = np.asarray(airframe_half_m(config), float)
@@ -293,7 +309,8 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
         waypoints=legs, optimum_points=optimum_points, world=world, error=error,
         time_ratio=from_top_s(track, legs) * config.guidance.cruise_speed_m_s / optimum_m
-        if optimum_m > 0 else math.nan)
+        if optimum_m > 0 else math.nan, max_deviation_m=deviation,
+        corridor_m=stopping_m(top, config, flight.sim.options))
 
 
 def _flown_legs(route: list) -> list[tuple[float, float, float]]:

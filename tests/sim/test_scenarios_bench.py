@@ -8,9 +8,10 @@ import json
 from pathlib import Path
 
 import pytest
+from run_results import run_result
 
 from avoidd.sim.confidence import lower_bound, upper_bound
-from avoidd.sim.scenario import WORLDS, RunResult, Scenario, ScenarioError
+from avoidd.sim.scenario import WORLDS, ScenarioError
 from avoidd.sim.worldgen import KINDS, generate, write_generated
 
 _PATH = Path(__file__).parents[2] / "bench" / "scenarios.py"
@@ -50,20 +51,9 @@ def test_bad_lists_say_what_is_wrong(kw: dict, what: str) -> None:
         bench._world_list(_args(**kw))
 
 
-def _result(world: str, seed: int, *, collided: bool = False, finished: bool = True,
-            clear: float = 0.5, flown: float = 12.0, time_ratio: float = 1.2) -> RunResult:
-    return RunResult(
-        scenario=Scenario(world, seed), finished=finished, collided=collided,
-        min_clearance_m=clear, flown_m=flown, optimum_m=10.0, mission_s=9.0, replans=1,
-        failures=0, latencies_ms=[100.0], brake_latencies_ms=[], reactions_ms=[],
-        contacts_seen=0, contacts_unseen=0, cpu_s=1.0, wall_s=1.0, sim_s=10.0, texts=[],
-        track=[], paths=[], waypoints=[], optimum_points=[], world=None,  # type: ignore
-        error="" if finished else "the mission did not end", time_ratio=time_ratio)
-
-
 def test_the_summary_gives_rates_with_their_bounds_overall_and_per_kind() -> None:
-    thin = [_result(f"gen:thin:{i}", 0, clear=0.1 * i, flown=10.0 + i) for i in range(10)]
-    window = [_result("gen:window:0", s, collided=s == 0, finished=s != 1, clear=-0.1 * s)
+    thin = [run_result(f"gen:thin:{i}", 0, clear=0.1 * i, flown=10.0 + i) for i in range(10)]
+    window = [run_result("gen:window:0", s, collided=s == 0, finished=s != 1, clear=-0.1 * s)
               for s in range(4)]
     summary = bench._summary(thin + window)
     assert summary["runs"] == 14 and "per_kind" in summary and "min_clearance_m" in summary
