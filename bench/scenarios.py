@@ -77,6 +77,7 @@ from avoidd.sim.sweep import (  # noqa: E402
     Outcome,
     Progress,
     SweepError,
+    connect_ray,
     run_local,
     run_ray,
     write_files,
@@ -180,7 +181,11 @@ def main() -> int:
     if args.jobs is None:
         args.jobs = (os.cpu_count() or 1) if args.quick else 1
     try:
-        outcomes = run_local(jobs, args.jobs) if args.ray is None else run_ray(jobs, args.ray)
+        if args.ray is None:
+            outcomes = run_local(jobs, args.jobs)
+        else:
+            print(connect_ray(args.ray), flush=True)
+            outcomes = run_ray(jobs)
         results = _fly_all(outcomes, len(jobs), args.out, started, args.compute,
                            args.timeout_s)
     except SweepError as err:

@@ -86,11 +86,10 @@ def run_local(jobs: list[Job], workers: int) -> Iterator[Outcome]:
         yield from pool.map(fly, jobs)
 
 
-def run_ray(jobs: list[Job], address: str | None = None,
-            num_cpus: int | None = None) -> Iterator[Outcome]:
-    """Each job a Ray task of one CPU, results as they finish. `address`: a running
-    cluster's ("auto" for the one `ray start` made on this machine, "ray://HOST:10001"),
-    None or "" to start a local instance (of `num_cpus`, default every core)."""
+def connect_ray(address: str | None = None, num_cpus: int | None = None) -> str:
+    """Join the Ray cluster at `address` ("auto": the one `ray start` made on this machine;
+    "ray://HOST:10001"), or with None or "" start a local instance of `num_cpus` (default
+    every core); one line saying where the flights go. SweepError when it cannot."""
     try:
         import ray
     except ImportError as err:
@@ -104,6 +103,15 @@ def run_ray(jobs: list[Job], address: str | None = None,
         except (ConnectionError, ValueError) as err:
             raise SweepError(f"--ray {address or '(local)'}: "
                              f"{str(err).strip().splitlines()[0]}") from err
+    cpus = ray.cluster_resources().get("CPU", 0)
+    where = f"the cluster at {address}" if address else "a local Ray instance"
+    return f"flying on Ray: {where}, {cpus:g} CPUs, {len(ray.nodes())} nodes"
+
+
+def run_ray(jobs: list[Job]) -> Iterator[Outcome]:
+    """Each job a Ray task of one CPU (after `connect_ray`), results as they finish."""
+    import ray
+
     task = ray.remote(num_cpus=1, max_retries=1)(fly)
     pending = [task.remote(job) for job in jobs]
     while pending:
