@@ -104,8 +104,9 @@ def connect_ray(address: str | None = None, num_cpus: int | None = None) -> str:
             raise SweepError(f"--ray {address or '(local)'}: "
                              f"{str(err).strip().splitlines()[0]}") from err
     cpus = ray.cluster_resources().get("CPU", 0)
-    where = f"the cluster at {address}" if address else "a local Ray instance"
-    return f"flying on Ray: {where}, {cpus:g} CPUs, {len(ray.nodes())} nodes"
+    nodes = len(ray.nodes())
+    return (f"flying on Ray at {ray.get_runtime_context().gcs_address}: {cpus:g} CPUs on "
+            f"{nodes} node{'s' if nodes != 1 else ''}")
 
 
 def run_ray(jobs: list[Job]) -> Iterator[Outcome]:

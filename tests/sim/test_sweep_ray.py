@@ -35,7 +35,7 @@ def _suite(out: Path, *extra: str) -> tuple[dict, str]:
 def test_a_sweep_on_ray_gives_the_local_pool_s_figures(tmp_path: Path) -> None:
     local, _ = _suite(tmp_path / "local", "--jobs", "1")
     on_ray, said = _suite(tmp_path / "ray", "--ray")
-    assert "flying on Ray: a local Ray instance" in said
+    assert "flying on Ray at " in said
     assert local["runs"] == 2 and local["failed"]  # 2 s is too short: both unfinished
     for key in MEASURED:
         local.pop(key), on_ray.pop(key)
