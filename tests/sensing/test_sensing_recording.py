@@ -54,6 +54,19 @@ def test_recorder_refuses_to_overwrite(tmp_path):
         Recorder(tmp_path)
 
 
+def test_frames_past_the_cap_are_not_kept_and_the_rest_replays(tmp_path):
+    frames = _frames(6)
+    with Recorder(tmp_path, max_frame_bytes=1) as rec:  # the first frame passes any cap
+        for frame in frames:
+            rec.add_frame(frame)
+            rec.add_mavlink(_messages()[0], frame.t_s, sent=True)
+    assert rec.frames == 1 and rec.frames_cut_s == frames[1].t_s
+    source = ReplaySource(tmp_path)
+    source.open()
+    assert [f.seq for f in _drain(source)] == [frames[0].seq]
+    assert len(list(read_tlog(tmp_path, sent=True))) == 6  # MAVLink is kept throughout
+
+
 def test_a_recording_cut_short_still_replays(tmp_path):
     with Recorder(tmp_path) as rec:
         for frame in _frames(3):
