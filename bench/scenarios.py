@@ -19,9 +19,9 @@ figures per kind and per world under "per_kind". With their confidence, overall 
 "by_kind" (per shipped world and generated kind): `flights`, `finished`, `collisions`,
 `collision_rate` and its one-sided 95 % exact upper bound `collision_rate_upper95`,
 `finished_rate` and `finished_rate_lower95` (avoidd.sim.confidence), the worst clearance's
-percentiles `min_clearance_m_p1/p5/p50`, and `path_ratio_p50/p95/p99` and
-`time_ratio_p50/p95/p99` (the time from the take-off top to the goal over the optimum flown
-at the cruise speed).
+percentiles `min_clearance_m_p1/p5/p50`, and over the finished flights
+`path_ratio_p50/p95/p99` and `time_ratio_p50/p95/p99` (the time from the take-off top to the
+goal over the optimum flown at the cruise speed).
 
 Every failed flight (a collision, a fly-away: further off everything planned than it can
 stop in, or an unfinished mission) leaves a folder in DIR/failures/<world>_<seed>_<mode>:
@@ -365,8 +365,11 @@ def _confidence_figures(runs: list[RunResult]) -> dict:
         "finished_rate_lower95": _rounded(lower_bound(done, flights)),
         **percentiles([r.min_clearance_m for r in runs], CLEARANCE_PERCENTILES,
                       "min_clearance_m"),
-        **percentiles([r.path_ratio for r in runs], RATIO_PERCENTILES, "path_ratio"),
-        **percentiles([r.time_ratio for r in runs], RATIO_PERCENTILES, "time_ratio"),
+        # An unfinished flight's path and time end wherever it stopped: finished ones only.
+        **percentiles([r.path_ratio for r in runs if r.finished], RATIO_PERCENTILES,
+                      "path_ratio"),
+        **percentiles([r.time_ratio for r in runs if r.finished], RATIO_PERCENTILES,
+                      "time_ratio"),
     }
 
 

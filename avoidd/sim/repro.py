@@ -22,7 +22,7 @@ import yaml
 
 from avoidd.config import Config, default_config
 from avoidd.mission.wpl import format_wpl
-from avoidd.sensing.recording import Recorder
+from avoidd.sensing.recording import Recorder, RecordingError
 from avoidd.sim.scenario import (
     WORLDS,
     RunResult,
@@ -132,7 +132,8 @@ def describe(result: RunResult) -> str:
 
 
 def flight_json(result: RunResult, compute: str, timeout_s: float,
-                reflown: RunResult | None, frames_cut_s: float | None = None) -> str:
+                reflown: RunResult | None, frames_cut_s: float | None = None,
+                not_recorded: str = "") -> str:
     s = result.scenario
     record = {
         "world": s.world, "seed": s.seed, "mode": s.mode, "mission": s.mission,
@@ -143,7 +144,7 @@ def flight_json(result: RunResult, compute: str, timeout_s: float,
         "corridor_m": _finite(result.corridor_m), "mission_s": _finite(result.mission_s),
         "path_ratio": _finite(result.path_ratio), "replans": result.replans,
         "error": result.error, "texts": result.texts[-_TEXTS_KEPT:],
-        "recording": None if reflown is None else "recording",
+        "recording": "recording" if reflown is not None else (not_recorded or None),
         # The recorded flight is a second one: with --compute model it is the same flight.
         "recorded_flight_same": None if reflown is None else _same(result, reflown),
         "recording_frames_cut_at_s": frames_cut_s,
@@ -178,19 +179,24 @@ def repro_files(result: RunResult, *, compute: str, timeout_s: float,
         write_world(Path(tmp) / "world.yaml", world.spec,
                     f"{s.label} seed {s.seed}: the world as flown (the seed's variation)")
         files["world.yaml"] = (Path(tmp) / "world.yaml").read_bytes()
-        reflown, cut_s = None, None
+        reflown, cut_s, why = None, None, ""
         if record:
             folder = Path(tmp) / "recording"
-            with Recorder(folder, own_component_id=flown_config.link.component_id,
-                          max_frame_bytes=RECORDING_FRAMES_MB << 20) as rec:
-                reflown = run_scenario(s, config=config, compute=compute, timeout_s=timeout_s,
-                                       recorder=rec)
-            cut_s = rec.frames_cut_s
-            for path in sorted(folder.rglob("*")):
-                if path.is_file():
-                    files[str(Path("recording") / path.relative_to(folder))] = \
-                        path.read_bytes()
+            try:
+                with Recorder(folder, own_component_id=flown_config.link.component_id,
+                              max_frame_bytes=RECORDING_FRAMES_MB << 20) as rec:
+                    reflown = run_scenario(s, config=config, compute=compute,
+                                           timeout_s=timeout_s, recorder=rec)
+                cut_s = rec.frames_cut_s
+            except (RecordingError, OSError) as err:  # the folder, without a recording
+                reflown, why = None, f"not recorded: {err}"
+            if reflown is not None:
+                for path in sorted(folder.rglob("*")):
+                    if path.is_file():
+                        files[str(Path("recording") / path.relative_to(folder))] = \
+                            path.read_bytes()
     if png is not None:
         files["flight.png"] = png
-    files["flight.json"] = flight_json(result, compute, timeout_s, reflown, cut_s).encode()
+    files["flight.json"] = flight_json(result, compute, timeout_s, reflown, cut_s,
+                                       why).encode()
     return files

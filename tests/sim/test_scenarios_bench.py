@@ -75,3 +75,11 @@ def test_the_summary_gives_rates_with_their_bounds_overall_and_per_kind() -> Non
     table = bench._confidence_table(summary)
     assert "gen:thin" in table and "25.89 %" in table and table.splitlines()[-1].startswith("all")
     json.dumps(summary)  # the last line is JSON
+
+
+def test_path_and_time_ratios_are_over_the_finished_flights() -> None:
+    figures = bench._confidence_figures([
+        run_result("gen:beam:0", 0, flown=11.0, time_ratio=1.5),
+        run_result("gen:beam:1", 0, finished=False, flown=30.0, time_ratio=0.4)])
+    assert figures["path_ratio_p99"] == 1.1 and figures["time_ratio_p50"] == 1.5
+    assert figures["min_clearance_m_p50"] == 0.5  # clearance: every flight
