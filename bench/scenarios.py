@@ -221,7 +221,7 @@ def _fly_all(outcomes: Iterator[Outcome], total: int, out_dir: Path, started: fl
     the progress on one line of its own; the results in the suite's order."""
     progress = Progress(total)
     tty = sys.stderr.isatty()
-    done: list[Outcome] = []
+    done: list[tuple[int, RunResult]] = []
     for o in outcomes:
         write_files(out_dir, o.files)
         r = o.result
@@ -230,7 +230,7 @@ def _fly_all(outcomes: Iterator[Outcome], total: int, out_dir: Path, started: fl
             script = folder / "repro.sh"
             script.write_text(repro_script(r, compute, timeout_s, ROOT, sys.executable))
             script.chmod(0o755)
-        done.append(o)
+        done.append((o.index, r))  # not its files: a sweep's PNGs would pile up
         progress.add([r])
         row = _row(r)
         line = (f"  {row['world']:<20} seed {row['seed']:>2} {row['mode']:<6} "
@@ -247,7 +247,7 @@ def _fly_all(outcomes: Iterator[Outcome], total: int, out_dir: Path, started: fl
             print(f"{line}  {status}", flush=True)
     if tty:
         sys.stderr.write("\r\x1b[K")
-    return [o.result for o in sorted(done, key=lambda o: o.index)]
+    return [r for _, r in sorted(done, key=lambda d: d[0])]
 
 
 def _world_list(args: argparse.Namespace) -> list[tuple[str, str | None]]:

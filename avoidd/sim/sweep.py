@@ -48,8 +48,9 @@ class Outcome:
 
 
 def fly(job: Job) -> Outcome:
-    """Fly `job` and judge it; the result without its world (open3d scenes do not cross
-    processes)."""
+    """Fly `job` and judge it. The result crosses processes without its world (open3d
+    scenes do not) and without its track and paths, which its files hold: a sweep of
+    thousands keeps only the figures."""
     s = job.scenario
     result = run_scenario(s, config=job.config, compute=job.compute, timeout_s=job.timeout_s)
     failed = job.repro and failure(result) is not None
@@ -63,6 +64,7 @@ def fly(job: Job) -> Outcome:
                                       config=job.config, png=png).items():
             files[str(folder / name)] = data
     result.world = None  # type: ignore[assignment]
+    result.track, result.paths, result.waypoints, result.optimum_points = [], [], [], []
     return Outcome(job.index, result, files)
 
 

@@ -26,7 +26,15 @@ from avoidd.sim.repro import (
     worst_first,
 )
 from avoidd.sim.scenario import Scenario
-from avoidd.sim.sweep import Job, Progress, fly, format_duration, write_files
+from avoidd.sim.sweep import (
+    Job,
+    Progress,
+    SweepError,
+    connect_ray,
+    fly,
+    format_duration,
+    write_files,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -114,3 +122,9 @@ def test_bad_options_say_what_is_wrong(argv: list[str], what: str) -> None:
                           "--worlds", "single_obstacle", *argv], capture_output=True,
                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
     assert run.returncode == 2 and what in run.stderr
+
+
+def test_without_ray_the_sweep_says_how_to_get_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    with pytest.raises(SweepError, match=r"pip install 'avoidd\[scale\]'"):
+        connect_ray()
