@@ -291,6 +291,8 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         [(s.t_s, (s.north_m, s.east_m, s.down_m), True) for s in in_air[::2]],
         mission_route(items, flight.sim.options.home), log.paths)
     top = max((math.hypot(s.vn_m_s, s.ve_m_s) for s in in_air), default=0.0)
+    at_cruise_s = optimum_m / config.guidance.cruise_speed_m_s
+    time_ratio = from_top_s(track, legs) / at_cruise_s if optimum_m > 0 else math.nan
     contacts = (0, 0)
     if seen.collided and world.spec.moving:
         half = np.asarray(airframe_half_m(config), float)
@@ -308,8 +310,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         contacts_unseen=contacts[1], cpu_s=cpu_s, wall_s=wall_s,
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
         waypoints=legs, optimum_points=optimum_points, world=world, error=error,
-        time_ratio=from_top_s(track, legs) * config.guidance.cruise_speed_m_s / optimum_m
-        if optimum_m > 0 else math.nan, max_deviation_m=deviation,
+        time_ratio=time_ratio, max_deviation_m=deviation,
         corridor_m=stopping_m(top, config, flight.sim.options))
 
 
