@@ -25,8 +25,10 @@ from avoidd.config import Config, default_config
 from avoidd.geo import GeoPoint, geo_to_ned, ned_to_geo
 from avoidd.mavlink.mission_items import GLOBAL_FRAMES, MissionItem
 from avoidd.mission.wpl import read_wpl
+from avoidd.sensing.recording import Recorder
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import Clearance, clearance, track_length_m
+from avoidd.sim.flyaway import max_deviation, stopping_m
 from avoidd.sim.in_memory import Flight, FlightError, make_flight
 from avoidd.sim.jitter import jitter_world
 from avoidd.sim.options import SimOptions
@@ -110,6 +112,17 @@ class RunResult:
     optimum_points: list[tuple[float, float, float]] = field(repr=False)
     world: World = field(repr=False)
     error: str = ""
+    # Time from the take-off top to the goal over the optimum flown at the cruise speed
+    # (guidance.cruise_speed_m_s): 1.0 is the optimum at cruise, never reachable exactly.
+    time_ratio: float = math.nan
+    # The true track's furthest from the mission route and every planned path, and the
+    # stopping distance at the flight's top speed (avoidd.sim.flyaway): past it, a fly-away.
+    max_deviation_m: float = math.nan
+    corridor_m: float = math.nan
+
+    @property
+    def flyaway(self) -> bool:
+        return self.max_deviation_m > self.corridor_m
 
     @property
     def path_ratio(self) -> float:
@@ -204,15 +217,16 @@ def _jitter_goal(items: list[MissionItem], home: GeoPoint, rng: np.random.Genera
 
 def run_scenario(scenario: Scenario, *, config: Config | None = None,
                  camera_fps: float = CAMERA_FPS, timeout_s: float = 240.0,
-                 compute: str = "model") -> RunResult:
+                 compute: str = "model", recorder: Recorder | None = None) -> RunResult:
     """Fly `scenario` to the end (or `timeout_s` of simulated time) and judge it. `compute`
-    as for make_flight: "model" repeats exactly, "wall" measures this machine."""
+    and `recorder` as for make_flight: "model" repeats exactly, "wall" measures this
+    machine."""
     config = scenario_config(scenario.mode, config)
     world, items = load_scenario(scenario, config)
     options = scenario_options(scenario, world.spec.home)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps,
-                         compute=compute)
+                         compute=compute, recorder=recorder)
     error = ""
     try:
         flight.upload(items)
@@ -272,6 +286,13 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
     reactions = reaction_times_s(
         track, world, sorted(log.brakes_s + replans_s), config.perception.max_depth_m, fov,
         airframe_half_m(config)[1])
+    in_air = [s for s in track if s.armed and not s.landed]
+    deviation = max_deviation(
+        [(s.t_s, (s.north_m, s.east_m, s.down_m), True) for s in in_air[::2]],
+        mission_route(items, flight.sim.options.home), log.paths)
+    top = max((math.hypot(s.vn_m_s, s.ve_m_s) for s in in_air), default=0.0)
+    at_cruise_s = optimum_m / config.guidance.cruise_speed_m_s
+    time_ratio = from_top_s(track, legs) / at_cruise_s if optimum_m > 0 else math.nan
     contacts = (0, 0)
     if seen.collided and world.spec.moving:
         half = np.asarray(airframe_half_m(config), float)
@@ -288,7 +309,9 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         reactions_ms=[x * 1000.0 for x in reactions], contacts_seen=contacts[0],
         contacts_unseen=contacts[1], cpu_s=cpu_s, wall_s=wall_s,
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
-        waypoints=legs, optimum_points=optimum_points, world=world, error=error)
+        waypoints=legs, optimum_points=optimum_points, world=world, error=error,
+        time_ratio=time_ratio, max_deviation_m=deviation,
+        corridor_m=stopping_m(top, config, flight.sim.options))
 
 
 def _flown_legs(route: list) -> list[tuple[float, float, float]]:
@@ -308,8 +331,27 @@ def flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     ends at the first sample within `_ARRIVED_M` of the last waypoint. The straight gaps
     from the top to the first sample and from the last one to the waypoint are added, so
     the length is that of a route from point to point, as the optimum's is."""
-    if not track or len(legs) < 2:
+    span = _flown_span(track, legs)
+    if span is None:
         return math.nan, math.nan
+    armed, start, end, gaps = span
+    length = gaps + track_length_m(track[start:end + 1])
+    return length, track[end].t_s - track[armed].t_s
+
+
+def from_top_s(track: list[TrackSample], legs: list) -> float:
+    """Seconds from the take-off top to arriving at the last waypoint (as `flown` places
+    both): the time the optimum's length is flown in, without the climb."""
+    span = _flown_span(track, legs)
+    return math.nan if span is None else track[span[2]].t_s - track[span[1]].t_s
+
+
+def _flown_span(track: list[TrackSample], legs: list) -> tuple[int, int, int, float] | None:
+    """(armed, take-off top, arrival) sample indices and the straight gaps' length from the
+    top to its sample and from the arrival's sample to the waypoint; None without a track
+    or legs."""
+    if not track or len(legs) < 2:
+        return None
     pos = np.array([(s.north_m, s.east_m, s.down_m) for s in track])
     first, last = np.asarray(legs[0], float), np.asarray(legs[-1], float)
     armed = next((i for i, s in enumerate(track) if s.armed), 0)
@@ -319,9 +361,8 @@ def flown(track: list[TrackSample], legs: list) -> tuple[float, float]:
     d_last = np.linalg.norm(pos[start:] - last, axis=1)
     near = np.nonzero(d_last <= _ARRIVED_M)[0]
     end = start + (int(near[0]) if len(near) else int(np.argmin(d_last)))
-    length = (float(np.linalg.norm(pos[start] - first)) + track_length_m(track[start:end + 1])
-              + float(d_last[end - start]))
-    return length, track[end].t_s - track[armed].t_s
+    gaps = float(np.linalg.norm(pos[start] - first)) + float(d_last[end - start])
+    return armed, start, end, gaps
 
 
 def p95(values: list[float]) -> float:
