@@ -9,8 +9,8 @@ Run (under `nice -n 10`; one SITL at a time, about 2 minutes of it):
       [--sim process|memory] [--record FILE] [--sitl-from FILE]
 PATH defaults to $ARDUCOPTER, FILES to copter.parm of the tree the binary was built in.
 SITL is started at --speedup 1 and driven over its SERIAL0 (TCP) with pymavlink; the
-simulator is `avoidd sim` (GUID_TIMEOUT 0.5 on its command line, since it has no
-PARAM_SET) over its TCP port, or with `--sim memory` the same vehicle stepped in memory
+simulator is `avoidd sim` (GUID_TIMEOUT 0.5 on its command line as well as by the
+probes' PARAM_SET) over its TCP port, or with `--sim memory` the same vehicle stepped in memory
 (what tests/sim/test_sim_vs_sitl.py flies). `--record FILE` writes SITL's figures and
 traces as the test's data (tests/data/sitl_responses.json); `--sitl-from FILE` takes SITL's
 side from such a file instead of running it.

@@ -375,9 +375,9 @@ class ProbeDriver:
 
 def run_in_memory(options: SimOptions | None = None, timeout_s: float = 300.0,
                   step_s: float = 0.01) -> ProbeDriver:
-    """The probes flown against the project's simulated vehicle in memory, on its own clock
-    (as `avoidd sim` with GUID_TIMEOUT given on its command line)."""
-    options = options or SimOptions(guid_timeout_s=GUID_TIMEOUT_S)
+    """The probes flown against the project's simulated vehicle in memory, on its own clock;
+    GUID_TIMEOUT is set by the probes' PARAM_SET, as on SITL."""
+    options = options or SimOptions()
     vehicle = SimVehicle(options, now=0.0)
     channel = vehicle.open_channel()
     codec = Codec(*GCS)

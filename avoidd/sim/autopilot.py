@@ -52,9 +52,7 @@ class Autopilot:
                                            np.random.default_rng(seeds[0]))
         self.wind = Wind(options.wind_speed_m_s, options.wind_from_deg, options.gust_m_s,
                          np.random.default_rng(seeds[1]))
-        self.limits = Limits(options.max_speed_xy_m_s, options.max_speed_up_m_s,
-                             options.max_speed_down_m_s, options.max_accel_m_s2,
-                             options.max_jerk_m_s3)
+        self.limits = _limits(options)
         self.controller = PositionController(self.limits)
         self.proximity = Proximity(options.avoid_margin_m, options.proximity_filter_hz,
                                    POS_GAIN, options.max_accel_m_s2)
@@ -106,6 +104,14 @@ class Autopilot:
         )
 
     # --- commands --------------------------------------------------------------------------
+    def set_options(self, options: SimOptions) -> None:
+        """New parameter values in flight (PARAM_SET): the limits and the avoidance margin
+        follow at once; a leg already planned (AUTO, RTL) keeps the limits it began with."""
+        self.options = options
+        self.limits = _limits(options)
+        self.controller.limits = self.limits
+        self.proximity.margin_m = options.avoid_margin_m
+
     def set_mode(self, mode: int, t: float) -> bool:
         """Switch flight mode as ArduPilot would; a refusal is explained in a STATUSTEXT."""
         if mode not in SUPPORTED_MODES:
@@ -272,3 +278,8 @@ class Autopilot:
     def _mode_failed(self, mode: int, reason: str) -> None:
         self.events.text(f"Mode change to {mode_name(mode)} failed: {reason}",
                          mavlink.MAV_SEVERITY_WARNING)
+
+
+def _limits(options: SimOptions) -> Limits:
+    return Limits(options.max_speed_xy_m_s, options.max_speed_up_m_s,
+                  options.max_speed_down_m_s, options.max_accel_m_s2, options.max_jerk_m_s3)

@@ -8,15 +8,17 @@ or a test pumps the bytes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.mission_items import MissionItem
+from avoidd.sim import params
 from avoidd.sim.autopilot import Autopilot
 from avoidd.sim.commands import Command, CommandHandler
 from avoidd.sim.mission_server import MissionServer
 from avoidd.sim.msgfactory import FACTORY as _F
-from avoidd.sim.options import SimOptions
+from avoidd.sim.options import SimOptions, SimOptionsError
 from avoidd.sim.routing import route
 from avoidd.sim.streams import StreamSchedule
 from avoidd.sim.telemetry import Telemetry, statustext
@@ -24,6 +26,7 @@ from avoidd.sim.track import TrackSample
 
 SYSTEM_ID = 1
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+NO_PARAM_INDEX = 65535  # PARAM_VALUE.param_index (uint16) for -1: a value not from a list
 MAX_QUEUED_BYTES = 256 * 1024  # like a full UART buffer: beyond this, output is dropped
 
 
@@ -163,7 +166,11 @@ class SimVehicle:
         elif kind == "OBSTACLE_DISTANCE":
             self._ap.proximity.handle(msg, now)
         elif kind == "PARAM_REQUEST_READ":
-            self._param_value(channel, msg)
+            self._param_read(channel, msg)
+        elif kind == "PARAM_REQUEST_LIST":
+            self._param_list(channel)
+        elif kind == "PARAM_SET":
+            self._param_set(channel, msg)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:  # MAVLink: a request; the reply carries our clock in tc1 (ns)
                 tc1 = int(round((now - self._boot_s) * 1e9))
@@ -171,20 +178,47 @@ class SimVehicle:
         else:
             self._missions.handle(channel, msg, now)
 
-    def _param_value(self, channel: int, msg: MAVLinkMessage) -> None:
-        """PARAM_VALUE for the few parameters the simulator models; like ArduPilot, no
-        answer for a name it does not have."""
-        o = self._ap.options
-        params = {"GUID_TIMEOUT": o.guid_timeout_s, "AVOID_ENABLE": 3.0 if o.avoid_enable
-                  else 0.0, "AVOID_MARGIN": o.avoid_margin_m}
-        names = list(params)
-        name = str(msg.param_id).rstrip("\x00")
+    def _param_read(self, channel: int, msg: MAVLinkMessage) -> None:
+        """PARAM_REQUEST_READ by name or index; like ArduPilot, no answer for a name or an
+        index it does not have."""
         if msg.param_index >= 0:
-            name = names[msg.param_index] if msg.param_index < len(names) else ""
-        if name in params:
-            self._send(channel, _F.param_value_encode(
-                name.encode(), params[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names),
-                names.index(name)))
+            if msg.param_index >= len(params.PARAMS):
+                return
+            name = params.PARAMS[msg.param_index].name
+        else:
+            name = str(msg.param_id).rstrip("\x00")
+        index = params.index_of(name)
+        if index is not None:
+            self._send(channel, self._param_msg(name, index))
+
+    def _param_list(self, channel: int) -> None:
+        for index, p in enumerate(params.PARAMS):
+            self._send(channel, self._param_msg(p.name, index))
+
+    def _param_set(self, channel: int, msg: MAVLinkMessage) -> None:
+        """PARAM_SET as ArduPilot takes it: an unknown name or a value that is not finite is
+        ignored; a stored value is announced on every link (index -1, as AP_Param's save
+        does); a refused one gets "Param write denied" and its old value, on this link."""
+        name = str(msg.param_id).rstrip("\x00")
+        if params.index_of(name) is None or not math.isfinite(msg.param_value):
+            return
+        try:
+            options = params.with_value(self.options, name, msg.param_value)
+        except SimOptionsError:
+            # ArduPilot's text, with the value refused (the options' reason is too long for
+            # a STATUSTEXT's 50 characters).
+            self._send(channel, statustext(mavlink.MAV_SEVERITY_WARNING,
+                                           f"Param write denied ({name} {msg.param_value:g})"))
+            self._send(channel, self._param_msg(name, NO_PARAM_INDEX))
+            return
+        self.options = options
+        self._ap.set_options(options)
+        self._broadcast(self._param_msg(name, NO_PARAM_INDEX))
+
+    def _param_msg(self, name: str, index: int) -> MAVLinkMessage:
+        p = params.BY_NAME[name]
+        return _F.param_value_encode(name.encode(), params.value(self.options, name),
+                                     p.mav_type, len(params.PARAMS), index)
 
     def _run_command(self, channel: int, msg: MAVLinkMessage, now: float) -> None:
         extra: list[MAVLinkMessage] = []

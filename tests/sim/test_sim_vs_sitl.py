@@ -48,8 +48,6 @@ MISMATCHES: dict[tuple[str, str], str] = {
                               "PARAM_VALUE",
     ("rates", "attitude_hz"): "the simulator streams ATTITUDE at 10 Hz from boot; SITL "
                               "sends none until asked",
-    ("param_set", "answered"): "the simulator ignores PARAM_SET; SITL answers with "
-                               "PARAM_VALUE",
     ("arming", "arm_s"): "the simulator arms after --ekf-ready-s (5 s); SITL's EKF takes "
                          "about 40 s to accept GPS",
     ("step", "delay_s"): f"SITL takes 0.41 s to reach 0.2 m/s, the simulator 0.2 s: {_LAG}",
