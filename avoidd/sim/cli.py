@@ -85,6 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signing-key-file", default=None, metavar="FILE",
                         help="MAVLink 2 signing key file, as the daemon's link."
                              "signing_key_file: sign everything, drop unsigned frames")
+    parser.add_argument("--streams-on-request", action="store_true",
+                        help="send only HEARTBEAT until a link asks for a message with "
+                             "SET_MESSAGE_INTERVAL, as SITL does with its stream rates 0")
     add_camera_arguments(parser)
     add_external_camera_command(add_world_commands(parser))
 
@@ -114,6 +117,7 @@ def parse_config(args: argparse.Namespace) -> SimConfig:
             seed=_int(args.seed, "--seed"),
             guid_timeout_s=_float(args.guid_timeout_s, "--guid-timeout-s"),
             signing_key=_signing_key(getattr(args, "signing_key_file", None)),
+            streams_on_request=bool(getattr(args, "streams_on_request", False)),
         )
     except SimOptionsError as err:
         option = OPTION_OF_FIELD.get(err.field, err.field)

@@ -53,6 +53,9 @@ class SimOptions:
     # MAVLink 2 signing key (32 bytes), as set with SETUP_SIGNING: every link signs what it
     # sends and drops unsigned frames but RADIO_STATUS, as ArduPilot's non-USB ports do.
     signing_key: bytes | None = field(default=None, repr=False)
+    # As SITL with copter.parm: every stream rate 0, so only HEARTBEAT is sent until a link
+    # asks (SET_MESSAGE_INTERVAL). Off by default: the other tools expect streams at once.
+    streams_on_request: bool = False
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -21,14 +21,18 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     m.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 5.0,
 }
 MIN_INTERVAL_S = 0.02  # 50 Hz: the fastest any stream is sent
+# An ArduPilot whose stream rates are all 0 sends only its heartbeat unasked.
+ON_REQUEST_INTERVALS_S: dict[int, float] = {m.MAVLINK_MSG_ID_HEARTBEAT: 1.0}
 
 
 class StreamSchedule:
     """When each streamed message is next due on one link."""
 
-    def __init__(self, now: float, streamable: set[int]) -> None:
+    def __init__(self, now: float, streamable: set[int],
+                 defaults: dict[int, float] = DEFAULT_INTERVALS_S) -> None:
         self._streamable = streamable
-        self._interval_s: dict[int, float] = dict(DEFAULT_INTERVALS_S)
+        self._defaults = defaults  # what is sent unasked, and interval 0 restores
+        self._interval_s: dict[int, float] = dict(defaults)
         self._next_s: dict[int, float] = {msg_id: now for msg_id in self._interval_s}
 
     def set_interval(self, msg_id: int, interval_us: float, now: float) -> bool:
@@ -40,11 +44,11 @@ class StreamSchedule:
             self._next_s.pop(msg_id, None)
             return True
         if interval_us == 0:
-            if msg_id not in DEFAULT_INTERVALS_S:
+            if msg_id not in self._defaults:
                 self._interval_s.pop(msg_id, None)
                 self._next_s.pop(msg_id, None)
                 return True
-            interval_s = DEFAULT_INTERVALS_S[msg_id]
+            interval_s = self._defaults[msg_id]
         else:
             interval_s = max(interval_us * 1e-6, MIN_INTERVAL_S)
         self._interval_s[msg_id] = interval_s

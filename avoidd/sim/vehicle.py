@@ -20,7 +20,7 @@ from avoidd.sim.mission_server import MissionServer
 from avoidd.sim.msgfactory import FACTORY as _F
 from avoidd.sim.options import SimOptions, SimOptionsError
 from avoidd.sim.routing import route
-from avoidd.sim.streams import StreamSchedule
+from avoidd.sim.streams import DEFAULT_INTERVALS_S, ON_REQUEST_INTERVALS_S, StreamSchedule
 from avoidd.sim.telemetry import Telemetry, statustext
 from avoidd.sim.track import TrackSample
 
@@ -48,6 +48,8 @@ class SimVehicle:
         self._missions = MissionServer(self._ap.mission, self._send, self._home_item,
                                        self._ap.set_mission_current)
         self._channels: dict[int, _Channel] = {}
+        self._unasked = ON_REQUEST_INTERVALS_S if options.streams_on_request else \
+            DEFAULT_INTERVALS_S
         self._next_channel = 1
         self._boot_s = now
         self._dt = 1.0 / options.physics_rate_hz
@@ -71,7 +73,8 @@ class SimVehicle:
             codec.enable_signing(self.options.signing_key, link_id=channel % 256, timestamp=0,
                                  accept_unsigned=False)
         self._channels[channel] = _Channel(
-            codec, StreamSchedule(self._ap.t_s, self._telemetry.message_ids), bytearray())
+            codec, StreamSchedule(self._ap.t_s, self._telemetry.message_ids, self._unasked),
+            bytearray())
         return channel
 
     def rejected_frames(self, channel: int) -> int:

@@ -21,6 +21,8 @@ def test_defaults() -> None:
     assert config.tcp_port == 5760 and config.udp_out == [] and config.time_scale == 1.0
     assert config.options.home == GeoPoint(45.0628, 7.659, 240.0)
     assert config.options.ekf_ready_s == 5.0 and config.track is None
+    assert not config.options.streams_on_request
+    assert cli.parse_config(_parse("--streams-on-request")).options.streams_on_request
 
 
 def test_values(tmp_path) -> None:

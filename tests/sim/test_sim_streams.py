@@ -147,3 +147,24 @@ def test_sim_state_is_the_true_state_and_streams_only_when_asked() -> None:
                         abs_tol=1e-6)
     estimate = gcs.received("LOCAL_POSITION_NED")[-1]
     assert math.dist((estimate.x, estimate.y), (truth.north_m, truth.east_m)) > 0.05
+
+
+def test_streams_on_request_send_only_the_heartbeat_until_asked() -> None:
+    """As SITL with every stream rate 0 (the sim-vs-SITL rates probe): HEARTBEAT alone
+    unasked, a message once asked for, and interval 0 ("default") turns it off again."""
+    world = World(ekf_ready_s=1.0, streams_on_request=True)
+    gcs = world.link()
+    world.run(5.0)
+    streamed = {m.get_type() for _, m in gcs.inbox} - {"STATUSTEXT", "HOME_POSITION",
+                                                          "GPS_GLOBAL_ORIGIN"}
+    assert streamed == {"HEARTBEAT"}  # the EKF-ready event's one-shot messages aside
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                       50_000) == ACCEPTED
+    world.run(2.0)
+    assert abs(_rate_hz(gcs, "LOCAL_POSITION_NED", world.now - 2.0, world.now) - 20) <= 1
+    assert gcs.received("ATTITUDE") == []
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                       0) == ACCEPTED
+    since = world.now + 0.1
+    world.run(2.0)
+    assert gcs.times("LOCAL_POSITION_NED", since) == []

@@ -22,6 +22,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from avoidd.sim.options import SimOptions  # noqa: E402
 from bench.sitl_figures import (  # noqa: E402
     MOTION_PROBES,
     REST_SPEED_M_S,
@@ -88,6 +89,16 @@ def test_simulator_matches_sitl(sim: dict, probe: str, figure: str) -> None:
     tol = TOLERANCES[(probe, figure)]
     assert want is not None and got is not None, f"SITL {want}, simulator {got}"
     assert abs(got - want) <= tol + 1e-9, f"SITL {want}, simulator {got}, tolerance {tol}"
+
+
+def test_streams_on_request_send_what_sitl_sends_unasked() -> None:
+    """`--streams-on-request` (not the default, which the other tools rely on): nothing but
+    HEARTBEAT before the probes ask, as SITL with its stream rates 0."""
+    result = run_in_memory(SimOptions(streams_on_request=True)).result()
+    assert result["error"] is None, result["error"]
+    for figure in ("heartbeat_hz", "local_position_ned_hz", "attitude_hz"):
+        want, got = SITL["figures"]["rates"][figure], result["figures"]["rates"][figure]
+        assert abs(got - want) <= TOLERANCES[("rates", figure)] + 1e-9, (figure, want, got)
 
 
 def test_every_mismatch_is_a_toleranced_figure() -> None:
