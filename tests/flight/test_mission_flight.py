@@ -11,6 +11,7 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim.harness import Pipe
 from avoidd.sim.in_memory import make_flight
+from avoidd.sim.options import SimOptions
 
 
 def _flying_past_item_2(items, config=None):
@@ -202,3 +203,16 @@ def test_velocity_targets_hold_at_the_end_of_a_mission_without_landing(demo_item
     assert math.hypot(last.north_m - 5.0, last.east_m - 3.0) < 0.3  # item 6: 5 N, 3 E
     assert max(f.misses()) < 0.5, f.misses()
     assert last.mode == CopterMode.GUIDED and not last.landed
+
+
+def test_the_daemon_asks_for_what_it_reads_from_an_autopilot_that_streams_nothing(demo_items):
+    """As on SITL, whose stream rates are 0: the daemon's own SET_MESSAGE_INTERVAL requests
+    are all it needs to fly the mission (`--streams-on-request`)."""
+    f = make_flight(options=SimOptions(ekf_ready_s=2.0, streams_on_request=True))
+    f.upload(demo_items)
+    f.start()
+    f.fly_to_end()
+    assert max(f.misses()) < 0.5, f.misses()
+    assert f.texts()[-1] == "avoidd: mission finished"
+    last = f.sim.track[-1]
+    assert last.landed and not last.armed
