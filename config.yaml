@@ -352,6 +352,34 @@ recording:
   # autopilot streams more); one flight alone over the cap stops being logged there.
   max_total_mb: 1000.0
 
+view:
+  # The live 3D view (pip install 'avoidd[view]'): a Foxglove WebSocket server that Foxglove
+  # or Lichtblick connect to (ws://HOST:PORT), streaming the vehicle's pose and track, the
+  # depth image, the occupied voxels near the vehicle, the planned path and its reference
+  # point, the OBSTACLE_DISTANCE sectors, and the health state and holds.
+  # true or false: serve it. Off by default; without the extra, true stops start-up.
+  enabled: false
+  # Host name or address the server listens on: 127.0.0.1 for this computer only, 0.0.0.0
+  # for a ground station on the network (anyone who reaches the port sees the stream).
+  host: "127.0.0.1"
+  # 0..65535: the WebSocket port; 0 takes any free one (the log says which).
+  port: 8765
+  # Per second, 0.2..10: scene updates (pose, path, sectors, health); the map and the depth
+  # image go at most this often, the track at a quarter of it.
+  rate_hz: 2.0
+  # kbit/s, 8..100000: the whole stream stays under this (a telemetry-grade radio must not
+  # be saturated); a message that would pass it is dropped, never queued.
+  max_kbit_s: 200.0
+  # Metres, 0.5..50: occupied voxels within this distance of the vehicle are shown.
+  voxel_radius_m: 6.0
+  # 10..100000: at most this many voxels in one map message, the nearest first.
+  max_voxels: 3000
+  # Pixels, 16..1280: the depth image is decimated to at most this wide.
+  image_width_px: 160
+  # Path ending in .mcap: also record the stream there (refused if the file exists); ""
+  # records nothing. Foxglove, Lichtblick and the `mcap` library read it.
+  mcap_file: ""
+
 logging:
   # Least severe level logged to stderr (the journal under systemd):
   # debug, info, warning or error.

@@ -7,6 +7,8 @@ stopping, and closes the link (the hypercorn pattern: a shutdown exception out o
 With `record_dir`, every received MAVLink chunk is logged there (the perception worker
 records the frames); the recorder only queues, so it can never stall or stop the flight.
 With `recording.flight_logs`, each flight (arm to disarm) also gets a tlog of its own.
+With `view.enabled`, a task taps the companion's and perception's state for the live view
+(avoidd.view): it drops what it cannot send and yields to the setpoint loop between messages.
 """
 
 from __future__ import annotations
@@ -22,18 +24,21 @@ from pathlib import Path
 from avoidd.clock import Clock
 from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
-from avoidd.config import Config
+from avoidd.config import Config, ConfigError
 from avoidd.errors import ChildError, LinkError
 from avoidd.flight_logs import FlightLogs
 from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
+from avoidd.mission.sequencer import Phase
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
 from avoidd.planning.registry import planner_kind
 from avoidd.safety.drop_notices import DropNotices
+from avoidd.safety.health import Action
 from avoidd.sensing.recording import BackgroundTlogWriter
-from avoidd.settings_from_config import make_replanner, session_settings
+from avoidd.settings_from_config import make_replanner, session_settings, view_settings
 from avoidd.systemd_notify import Notifier
+from avoidd.view.composer import ViewComposer, ViewState
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +89,9 @@ class Daemon:
                                    self.planner, session)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
+        self._view_publisher = _view_publisher_class(config)
+        self.view = None  # the publisher, while running
+        self.view_composer: ViewComposer | None = None
         self._ready_sent = False
         self._map_t_s: float | None = None  # the newest map the worker made
 
@@ -114,6 +122,11 @@ class Daemon:
             self.perception.start()
         if self.planner is not None:
             self.planner.start()
+        if self._view_publisher is not None:
+            view = self.config.view
+            self.view = self._view_publisher(view.host, view.port, view.mcap_file)
+            log.info("live view on %s%s", self.view.url,
+                     f", recording {view.mcap_file}" if view.mcap_file else "")
         log.info("avoidd running on %s", self.link.url)
         waiting = WaitingNotice(str(self.link.url), self.clock.now())
         self.notifier.status(f"waiting for the autopilot on {self.link.url}")
@@ -125,6 +138,8 @@ class Daemon:
                 tg.create_task(self._link_notice_loop(waiting), name="link notice")
                 if self.perception is not None:
                     tg.create_task(self._perception_loop(), name="perception reports")
+                if self.view is not None:
+                    tg.create_task(self._view_loop(), name="live view")
                 tg.create_task(self._wait_for_stop(), name="shutdown")
         except BaseExceptionGroup as group:
             _, rest = group.split(_Shutdown)
@@ -146,6 +161,8 @@ class Daemon:
                 self.recorder.close()
             if self.flight_logs is not None:
                 self.flight_logs.close()
+            if self.view is not None:
+                self.view.close()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -239,6 +256,54 @@ class Daemon:
                         report.map.num_leaves)
             await self.clock.sleep(period)
 
+    async def _view_loop(self) -> None:
+        """The live view: the state tapped each update, the composer's messages handed to
+        the publisher one at a time, yielding to the setpoint loop between them."""
+        assert self.view is not None
+        now = self.clock.now()
+        offset_s = time.time() - now  # the view shows wall-clock times
+        composer = ViewComposer(view_settings(self.config), now, offset_s)
+        self.view_composer = composer
+        while True:
+            now = self.clock.now()
+            for topic, data in composer.compose(self._view_state(now)):
+                self.view.log(topic, data, round((now + offset_s) * 1e9))
+                await asyncio.sleep(0)
+            await self.clock.sleep(composer.next_s - self.clock.now())
+
+    def _view_state(self, now: float) -> ViewState:
+        """What the view shows, read from where it lives: the vehicle's state in the MAVLink
+        session, the path and hold in the leg being flown, the verdict in the health check,
+        the map, the sectors and the depth preview in perception's newest reports."""
+        companion = self.companion
+        state = companion.session.state
+        flight = companion.sequencer.flight
+        phase = companion.sequencer.phase
+        health = companion.health
+        position = attitude = None
+        if state.position is not None and state.attitude is not None:
+            position = state.position.value.ned
+            att = state.attitude.value
+            attitude = (att.roll_rad, att.pitch_rad, att.yaw_rad)
+        flying = phase == Phase.ACTIVE
+        failsafe = health is not None and health.action is Action.HOLD
+        sp = flight.last_setpoint
+        p = self.perception
+        sectors = p.latest_sectors if p is not None else None
+        return ViewState(
+            t_s=now, position=position, attitude_rad=attitude,
+            path=flight.path if flying else None,
+            reference=sp.position_ned if flying and sp is not None else None,
+            holding=flying and (failsafe or flight.holding_at is not None),
+            holding_at=flight.holding_at if flying else None,
+            action=health.action.value if health is not None else "unknown",
+            reasons=health.reasons if health is not None else (),
+            phase=phase.value, system_status=companion.session.system_status,
+            sectors_cm=sectors.distances_cm if sectors is not None else None,
+            sectors_max_cm=sectors.max_cm if sectors is not None else 0,
+            map=p.latest.map if p is not None and p.latest is not None else None,
+            depth=p.poll_preview() if p is not None else None)
+
     async def _perception_died(self) -> None:
         """No map from now on: the camera failsafe holds the vehicle; once it is disarmed
         (or the link is gone) the daemon exits 1 and systemd starts it afresh. Not a restart
@@ -259,6 +324,21 @@ class Daemon:
             if last is not None and self.clock.now() - last < _LOOP_STALE_S * self.clock.scale:
                 self.notifier.watchdog()
             await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
+
+
+def _view_publisher_class(config: Config):
+    """The live view's publisher class, imported only when the view is on: the daemon
+    without the `view` extra never imports foxglove. A missing extra stops start-up."""
+    if not config.view.enabled:
+        return None
+    try:
+        from avoidd.view.publisher import FoxglovePublisher
+    except ModuleNotFoundError as err:
+        if (err.name or "").split(".")[0] != "foxglove":
+            raise
+        raise ConfigError("needs the 'view' extra (foxglove-sdk is not installed): "
+                          "pip install 'avoidd[view]'", key="view.enabled") from err
+    return FoxglovePublisher
 
 
 async def run_daemon(config: Config, record_dir: Path | None = None,

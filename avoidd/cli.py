@@ -43,7 +43,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from avoidd.app import run_daemon
     from avoidd.config import ConfigError, load_config
-    from avoidd.errors import ChildError, LinkError
+    from avoidd.errors import ChildError, LinkError, ViewError
     from avoidd.sensing.recording import RecordingError
 
     duration_s = getattr(args, "duration_s", None)
@@ -61,7 +61,7 @@ def _run(args: argparse.Namespace) -> int:
     except ConfigError as err:  # the signing key file, read as the daemon starts
         print(f"avoidd: {err.with_source(args.config)}", file=sys.stderr)
         return 2
-    except (RecordingError, LinkError) as err:  # a link retried while it could open
+    except (RecordingError, LinkError, ViewError) as err:  # a link retried while it could open
         print(f"avoidd: {err}", file=sys.stderr)
         return 2
     except ChildError as err:

@@ -41,6 +41,7 @@ __all__ = [
     "PlanningConfig",
     "RecordingConfig",
     "SafetyConfig",
+    "ViewConfig",
     "config_from_mapping",
     "default_config",
     "load_config",
@@ -465,6 +466,43 @@ class RecordingConfig(_Section):
                                    "oldest are deleted first", min=1, max=1_000_000)
 
 
+def _host(value: str) -> None:
+    if not value or any(c.isspace() for c in value):
+        raise ValueError(f"{show_value(value)} is not a host name or address")
+
+
+def _mcap_file(value: str) -> None:
+    if value and not value.endswith(".mcap"):
+        raise ValueError(f"{show_value(value)} does not end in .mcap")
+
+
+@dataclass(frozen=True)
+class ViewConfig(_Section):
+    """The live 3D view (the `view` extra): a Foxglove WebSocket server on the companion,
+    and optionally an MCAP recording of what it streams."""
+
+    SECTION: ClassVar[str] = "view"
+
+    enabled: bool = _setting(False, "serve the live view (needs pip install 'avoidd[view]')")
+    host: str = _setting("127.0.0.1", "address the server listens on; 0.0.0.0 for a ground "
+                         "station on the network", check=_host)
+    port: int = _setting(8765, "WebSocket port Foxglove or Lichtblick connects to; 0 = any "
+                         "free one (the log says which)", min=0, max=65535)
+    rate_hz: float = _setting(2.0, "scene updates per second (pose, path, sectors, health); "
+                              "the map and the depth image at most this often too", min=0.2,
+                              max=10)
+    max_kbit_s: float = _setting(200.0, "bandwidth cap of the whole stream; a message over "
+                                 "it is dropped, never queued", min=8, max=100000)
+    voxel_radius_m: float = _setting(6.0, "occupied voxels within this distance of the "
+                                     "vehicle are shown", min=0.5, max=50)
+    max_voxels: int = _setting(3000, "at most this many voxels per map message, the nearest",
+                               min=10, max=100000)
+    image_width_px: int = _setting(160, "the depth image is decimated to at most this wide",
+                                   min=16, max=1280)
+    mcap_file: str = _setting("", "also record the stream to this .mcap file (refused if it "
+                              "exists); empty = no recording", check=_mcap_file)
+
+
 @dataclass(frozen=True)
 class LoggingConfig(_Section):
     """Daemon log output (to stderr, which systemd sends to the journal)."""
@@ -490,6 +528,7 @@ class Config:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     backstop: BackstopConfig = field(default_factory=BackstopConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
+    view: ViewConfig = field(default_factory=ViewConfig)
     logging: LoggingConfig = field(default_factory=LoggingConfig)
 
 

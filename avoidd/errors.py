@@ -19,3 +19,8 @@ class LinkError(AvoiddError):
 class ChildError(AvoiddError):
     """A child process (perception) died: the daemon exits non-zero once the vehicle is
     disarmed, and systemd restarts it."""
+
+
+class ViewError(AvoiddError):
+    """The live view cannot start (its port is taken, its MCAP file cannot be written):
+    start-up exits 2, as for a bad config."""

@@ -25,6 +25,7 @@ from avoidd.safety.health import HealthLimits
 from avoidd.sensing.filters import FilterSettings
 from avoidd.sensing.frame import Intrinsics
 from avoidd.sensing.obstacle_distance import SectorSettings
+from avoidd.view.composer import ViewSettings
 
 KEY_FILE_FIELD = "link.signing_key_file"
 THESIS_MAP_RATE_HZ = 2.0
@@ -232,3 +233,10 @@ def sector_settings(config: Config) -> SectorSettings:
         airframe_box_m=(p.airframe_half_x_m, p.airframe_half_y_m, p.airframe_half_z_m),
         ground_clearance_m=p.ground_clearance_m,
     )
+
+
+def view_settings(config: Config) -> ViewSettings:
+    """The live view's rate, bandwidth cap and map extent (avoidd.view.composer)."""
+    view = config.view
+    return ViewSettings(rate_hz=view.rate_hz, max_kbit_s=view.max_kbit_s,
+                        voxel_radius_m=view.voxel_radius_m, max_voxels=view.max_voxels)

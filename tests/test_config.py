@@ -299,7 +299,7 @@ def test_unknown_section_without_a_close_match_lists_the_sections() -> None:
     assert error_of({"telemetry": {}}) == (
         "config.yaml: telemetry: unknown section "
         "(allowed sections: link, mission, guidance, camera, perception, map, planning, "
-        "safety, backstop, recording, logging)"
+        "safety, backstop, recording, view, logging)"
     )
 
 
@@ -339,7 +339,7 @@ def test_non_mapping_document_is_an_error(tmp_path: Path, text: str, got: str) -
     assert str(info.value) == (
         f"{path}: expected a mapping of sections "
         f"(link, mission, guidance, camera, perception, map, planning, safety, backstop, "
-        f"recording, logging), got {got}"
+        f"recording, view, logging), got {got}"
     )
 
 

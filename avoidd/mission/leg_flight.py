@@ -92,6 +92,17 @@ class LegFlight:
         """The current leg's goal, None between legs."""
         return self._leg.goal if self._leg is not None else None
 
+    @property
+    def path(self) -> tuple[NED, ...] | None:
+        """The points of the path being flown (None: none, as while holding for one)."""
+        leg = self._leg
+        return None if leg is None or leg.follower is None else leg.follower.path.points
+
+    @property
+    def holding_at(self) -> NED | None:
+        """Where the vehicle holds (no path, or a failsafe hold), None while it flies on."""
+        return self._hold_at
+
     def drop(self) -> None:
         """End the leg (its planning too); the next `fly_to` plans anew from where it is."""
         if self._leg is not None:

@@ -8,7 +8,8 @@ through the shared-memory PoseRing; map snapshots and statistics go out through 
 queue, newest first and dropped when the reader is slow, never queued without bound. The
 backstop's OBSTACLE_DISTANCE sectors go out through a second one as each frame comes,
 before it is mapped. With `record_dir` (`avoidd record`), every frame read is also written
-there, the frame half of the recording.
+there, the frame half of the recording. With the live view on, a decimated PNG of a frame
+goes out through a third queue, at the view's rate at most, dropped when the daemon is slow.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from avoidd.perception.pose_ring import PoseRing
 from avoidd.perception.sources import make_source
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.recording import FrameWriter, RecordingError
+from avoidd.view.depth import DepthPreview, depth_preview
 
 __all__ = ["PerceptionProcess", "PerceptionReport", "worker_main"]
 
@@ -43,7 +45,8 @@ log = logging.getLogger(__name__)
 
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
                 log_level: str = "INFO", record_dir: Path | None = None,
-                sectors: mp.Queue | None = None, camera=None) -> None:
+                sectors: mp.Queue | None = None, camera=None,
+                previews: mp.Queue | None = None) -> None:
     """The worker's loop around PerceptionCore: read a frame, feed the core, push what comes
     out. `camera` (two shared doubles, NaN for none) gets each frame's arrival and since
     when frames repeat, for the daemon's health check to read at once: through the reports
@@ -58,6 +61,8 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
     if source is not None:
         source.open()
     recorder = _open_recorder(record_dir) if source is not None else None
+    preview_period_s = 1.0 / config.view.rate_hz
+    next_preview_s = -math.inf
     try:
         parent = os.getppid()
         while not stop.is_set():
@@ -82,6 +87,11 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
                     camera[1].value = math.nan if since is None else since
                 if recorder is not None:
                     recorder = _record(recorder, frame)
+                if previews is not None and now >= next_preview_s:
+                    next_preview_s = now + preview_period_s
+                    with contextlib.suppress(queue.Full):
+                        previews.put_nowait(depth_preview(
+                            frame, config.view.image_width_px, config.perception.max_depth_m))
             report = core.poll(now)
             if report is not None:
                 if source is not None:
@@ -129,14 +139,17 @@ class PerceptionProcess:
         self.ring = PoseRing(ctx=ctx)
         self._reports: mp.Queue = ctx.Queue(maxsize=4)
         self._sectors: mp.Queue = ctx.Queue(maxsize=8)
+        self._previews: mp.Queue | None = ctx.Queue(maxsize=2) if config.view.enabled else None
         self._stop = ctx.Event()
         self._camera = (ctx.Value("d", math.nan, lock=False),
                         ctx.Value("d", math.nan, lock=False))
         self._proc = ctx.Process(target=worker_main, name="avoidd-perception", daemon=True,
                                  args=(config, self.ring, self._reports, self._stop, clock,
-                                       log_level, record_dir, self._sectors, self._camera))
+                                       log_level, record_dir, self._sectors, self._camera,
+                                       self._previews))
         self.latest: PerceptionReport | None = None
         self.latest_sectors: ObstacleSectors | None = None
+        self.latest_preview: DepthPreview | None = None
 
     def start(self) -> None:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # inherited by the spawned worker
@@ -173,6 +186,15 @@ class PerceptionProcess:
         if items:
             self.latest_sectors = items[-1]
         return items[-1] if items else None
+
+    def poll_preview(self) -> DepthPreview | None:
+        """The newest depth preview for the live view (None without the view), kept as
+        `latest_preview`; without blocking."""
+        if self._previews is not None:
+            items = drain(self._previews)
+            if items:
+                self.latest_preview = items[-1]
+        return self.latest_preview
 
     def stop(self, timeout_s: float = 3.0) -> None:
         stop_child(self._proc, self._stop, timeout_s)

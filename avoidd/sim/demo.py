@@ -19,7 +19,8 @@ from pathlib import Path
 from avoidd.app import Daemon
 from avoidd.clock import Clock
 from avoidd.compat import BaseExceptionGroup, TaskGroup
-from avoidd.config import default_config
+from avoidd.config import ConfigError, ViewConfig, default_config
+from avoidd.errors import ViewError
 from avoidd.mapping.snapshot import snapshot_occupied_centres
 from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
@@ -75,6 +76,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "Mission Planner to watch); 0: off")
     parser.add_argument("--timeout-s", type=float, default=600.0,
                         help="give up after this much simulated time")
+    parser.add_argument("--view", action="store_true",
+                        help="serve the live 3D view (needs the 'view' extra) for Foxglove or "
+                             "Lichtblick to open at ws://127.0.0.1:PORT")
+    parser.add_argument("--view-port", type=int, metavar="PORT",
+                        help="the live view's port (0: any free one; default: view.port "
+                             "of the shipped config)")
+    parser.add_argument("--view-mcap", type=Path, metavar="FILE.mcap",
+                        help="with --view, also record the view's stream to this MCAP file")
 
 
 
@@ -118,9 +127,10 @@ class _Printer:
 
 
 async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: Path,
-              tcp_port: int | None, timeout_s: float, world: World | None) -> DemoFlight:
+              tcp_port: int | None, timeout_s: float, world: World | None,
+              view: ViewConfig | None = None) -> DemoFlight:
     """Fly `items` in the simulator under the daemon, with the depth camera looking at
-    `world` when there is one."""
+    `world` when there is one; `view`: the live view's settings (None: no view)."""
     out.mkdir(parents=True, exist_ok=True)
     track_path = out / "track.jsonl"
     track_path.unlink(missing_ok=True)
@@ -139,6 +149,8 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
         camera=cam_config, recording=dataclasses.replace(config.recording, flight_logs=False))
     if world is None:
         config = blind_config(config)
+    if view is not None:
+        config = dataclasses.replace(config, view=view)
     daemon = Daemon(config, clock=clock, notifier=Notifier(None))
     gcs_link = make_link(f"udpin:127.0.0.1:{gcs_port}")
     await gcs_link.open()
@@ -151,6 +163,8 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
             camera=camera))
         await ready.wait()
         daemon_task = tg.create_task(daemon.run())
+        if view is not None:
+            tg.create_task(_tell_view(daemon))
         pump = tg.create_task(_pump(gcs, gcs_link, clock))
         printer = tg.create_task(_Printer(gcs, clock).run())
         try:
@@ -166,6 +180,13 @@ async def fly(items: list[MissionItem], options: SimOptions, clock: Clock, out: 
             printer.cancel()
     await gcs_link.close()
     return DemoFlight(track_path, world, report)
+
+
+async def _tell_view(daemon: Daemon) -> None:
+    """Say where the view is once the daemon serves it."""
+    while daemon.view is None:
+        await asyncio.sleep(0.05)
+    print(f"live view: open {daemon.view.url} in Foxglove or Lichtblick")
 
 
 async def _script(gcs: GroundStation, clock: Clock, items: list[MissionItem],
@@ -228,14 +249,30 @@ def main(args: argparse.Namespace) -> int:
         except (OSError, WorldError) as err:
             print(f"avoidd demo: {err}", file=sys.stderr)
             return 2
+    view = None
+    if args.view:
+        try:
+            view = dataclasses.replace(
+                default_config().view, enabled=True,
+                port=default_config().view.port if args.view_port is None else args.view_port,
+                mcap_file=str(args.view_mcap) if args.view_mcap else "")
+        except ConfigError as err:
+            print(f"avoidd demo: --view: {err}", file=sys.stderr)
+            return 2
+    elif args.view_mcap:
+        print("avoidd demo: --view-mcap needs --view", file=sys.stderr)
+        return 2
     clock = Clock(args.time_scale, start_s=0.0)
     where = f" in {world.name}" if world else ""
     print(f"avoidd demo: flying {args.mission.name}{where} at {args.time_scale:g}x real time")
     try:
         flight = asyncio.run(fly(items, options, clock, args.out, args.tcp_port or None,
-                                 args.timeout_s, world))
+                                 args.timeout_s, world, view))
+    except ConfigError as err:  # --view without the view extra
+        print(f"avoidd demo: {err}", file=sys.stderr)
+        return 2
     except BaseExceptionGroup as group:
-        failures, rest = group.split((TimeoutError, RuntimeError))
+        failures, rest = group.split((TimeoutError, RuntimeError, ViewError))
         if rest is not None or failures is None:
             raise
         for err in failures.exceptions:
