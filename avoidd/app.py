@@ -92,6 +92,7 @@ class Daemon:
         self._view_publisher = _view_publisher_class(config)
         self.view = None  # the publisher, while running
         self.view_composer: ViewComposer | None = None
+        self.view_cpu_s = 0.0  # the view loop's own CPU time (its SDK threads not counted)
         self._ready_sent = False
         self._map_t_s: float | None = None  # the newest map the worker made
 
@@ -163,6 +164,7 @@ class Daemon:
                 self.flight_logs.close()
             if self.view is not None:
                 self.view.close()
+                self._log_view()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -266,10 +268,24 @@ class Daemon:
         self.view_composer = composer
         while True:
             now = self.clock.now()
+            started = time.thread_time()
             for topic, data in composer.compose(self._view_state(now)):
                 self.view.log(topic, data, round((now + offset_s) * 1e9))
+                self.view_cpu_s += time.thread_time() - started
                 await asyncio.sleep(0)
+                started = time.thread_time()
+            self.view_cpu_s += time.thread_time() - started
             await self.clock.sleep(composer.next_s - self.clock.now())
+
+    def _log_view(self) -> None:
+        """What the view cost, once at the end: sent, dropped, and its CPU in this loop."""
+        c = self.view_composer
+        if c is None:
+            return
+        dropped = {t: n for t, n in c.dropped.items() if n}
+        log.info("live view: %d messages, %.0f kB sent, %.2f s CPU in the daemon's loop; "
+                 "dropped %s", sum(c.sent.values()), c.bytes_sent / 1000, self.view_cpu_s,
+                 dropped or "none")
 
     def _view_state(self, now: float) -> ViewState:
         """What the view shows, read from where it lives: the vehicle's state in the MAVLink

@@ -296,3 +296,76 @@ def test_a_runtime_module_importing_the_simulator_is_named(tmp_path, importer):
     assert simulator_importers(graph, "pkg.sim", frozenset({"pkg.cli"})) == {
         name: ["pkg.sim.world"]}
     assert set(simulator_importers(graph, "pkg.sim", frozenset())) == {name, "pkg.cli"}
+
+
+# --- the live view's extra: foxglove is imported at one edge, and only when asked ----------
+
+VIEW_EXTRA = ("foxglove", "mcap")
+VIEW_EDGE = f"{PACKAGE}.view.publisher"
+
+
+def _imported_names(node: ast.AST) -> list[str]:
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+        return [node.module, *(f"{node.module}.{alias.name}" for alias in node.names)]
+    return []
+
+
+def _top_level(tree: ast.Module) -> list[ast.AST]:
+    """The module's statements run at import: its body, into if/try/with blocks, not into
+    functions or classes' methods."""
+    out, todo = [], list(tree.body)
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        if isinstance(node, (ast.If, ast.Try, ast.With)):
+            for name in ("body", "orelse", "finalbody", "handlers"):
+                todo.extend(getattr(node, name, []))
+        elif isinstance(node, ast.ExceptHandler):
+            todo.extend(node.body)
+    return out
+
+
+def importers_of(package_dir: Path, package: str, names: tuple[str, ...],
+                 at_import_only: bool) -> dict[str, set[str]]:
+    """Module -> which of `names` (top-level packages or dotted modules) it imports:
+    anywhere, or only in the statements run at import."""
+    found: dict[str, set[str]] = {}
+    for module, path in module_names(package_dir, package).items():
+        tree = ast.parse(path.read_text(), filename=str(path))
+        nodes = _top_level(tree) if at_import_only else ast.walk(tree)
+        for node in nodes:
+            for name in _imported_names(node):
+                hit = {n for n in names if name == n or name.startswith(n + ".")}
+                if hit:
+                    found.setdefault(module, set()).update(hit)
+    return found
+
+
+def test_only_the_view_publisher_imports_foxglove():
+    found = importers_of(PACKAGE_DIR, PACKAGE, VIEW_EXTRA, at_import_only=False)
+    assert set(found) == {VIEW_EDGE}, found
+
+
+def test_the_view_publisher_is_imported_only_inside_a_function():
+    """So the daemon without the extra never loads it (avoidd.app imports it only when
+    view.enabled is true)."""
+    lazy = importers_of(PACKAGE_DIR, PACKAGE, (VIEW_EDGE,), at_import_only=False)
+    eager = importers_of(PACKAGE_DIR, PACKAGE, (VIEW_EDGE,), at_import_only=True)
+    assert set(lazy) == {f"{PACKAGE}.app"} and not eager, (lazy, eager)
+
+
+def test_an_eager_import_of_the_extra_is_told_from_a_lazy_one(tmp_path):
+    package = _write(tmp_path / "pkg", {
+        "__init__.py": "",
+        "edge.py": "import foxglove\n",
+        "app.py": "def start():\n    from pkg.edge import thing\n",
+        "eager.py": "try:\n    from pkg import edge\nexcept ImportError:\n    edge = None\n",
+        "other.py": "import foxglove_utils\nimport mcap.reader\n",
+    })
+    assert importers_of(package, "pkg", ("foxglove", "mcap"), False) == {
+        "pkg.edge": {"foxglove"}, "pkg.other": {"mcap"}}
+    assert importers_of(package, "pkg", ("pkg.edge",), False) == {
+        "pkg.app": {"pkg.edge"}, "pkg.eager": {"pkg.edge"}}
+    assert importers_of(package, "pkg", ("pkg.edge",), True) == {"pkg.eager": {"pkg.edge"}}

@@ -31,7 +31,7 @@ pytestmark = pytest.mark.realtime
 ROOT = Path(__file__).resolve().parents[1]
 CONSTRAINTS = ROOT / "constraints"
 # Modules the extras bring; the runtime must never import them.
-EXTRA_MODULES = ("open3d", "matplotlib", "fcl", "avoidd.sim")
+EXTRA_MODULES = ("open3d", "matplotlib", "fcl", "foxglove", "avoidd.sim")
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -111,16 +111,17 @@ def test_a_simulator_command_without_its_extra_names_the_extra_and_exits_2(drone
 
 
 def test_every_runtime_module_imports_without_the_extras(drone):
-    """Every module of the package but the simulator's (the demo is one of them) imports on
-    the drone."""
-    skip = ("avoidd.sim", "avoidd.__main__")
+    """Every module of the package but the simulator's (the demo is one of them) and the live
+    view's publisher (the `view` extra's edge) imports on the drone."""
+    skip = ("avoidd.sim", "avoidd.__main__", "avoidd.view.publisher")
     modules = sorted(
         ".".join(p.relative_to(ROOT).with_suffix("").parts)
         for p in (ROOT / "avoidd").rglob("*.py"))
     modules = [m.removesuffix(".__init__") for m in modules if not m.startswith(skip)]
     code = ("import importlib, sys\n"
             "for m in sys.argv[1:]: importlib.import_module(m)\n"
-            "bad = {m.split('.')[0] for m in sys.modules} & {'open3d', 'matplotlib', 'fcl'}\n"
+            "bad = {m.split('.')[0] for m in sys.modules} & {'open3d', 'matplotlib', 'fcl',"
+            " 'foxglove'}\n"
             "assert not bad, bad\n")
     result = _run([str(drone / "python"), "-c", code, *modules])
     assert result.returncode == 0, result.stderr[-3000:]

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import octomap
 import pytest
+from view_testing import map_export
 
 from avoidd.config import default_config
 from avoidd.mapping.leaves import occupied_centres
@@ -45,12 +46,7 @@ def test_the_token_bucket_allows_the_rate_and_no_burst_past_its_capacity(steps, 
 
 
 def _map(points: list[tuple[float, float, float]], t_s: float = 1.0) -> MapExport:
-    tree = octomap.OcTree(0.1)
-    for p in points:
-        for _ in range(4):
-            tree.updateNode(np.array(p, dtype=float), True)
-    return MapExport(tree.write(), 0.1, t_s, tree.getNumLeafNodes(),
-                     ((-10, -10, -4), (10, 10, 4)))
+    return map_export(points, t_s)
 
 
 def _png(n: int) -> bytes:
