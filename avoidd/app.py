@@ -269,7 +269,8 @@ class Daemon:
         while True:
             now = self.clock.now()
             started = time.thread_time()
-            for topic, data in composer.compose(self._view_state(now)):
+            state = view_state(self.companion, self.perception, now)
+            for topic, data in composer.compose(state):
                 self.view.log(topic, data, round((now + offset_s) * 1e9))
                 self.view_cpu_s += time.thread_time() - started
                 await asyncio.sleep(0)
@@ -286,39 +287,6 @@ class Daemon:
         log.info("live view: %d messages, %.0f kB sent, %.2f s CPU in the daemon's loop; "
                  "dropped %s", sum(c.sent.values()), c.bytes_sent / 1000, self.view_cpu_s,
                  dropped or "none")
-
-    def _view_state(self, now: float) -> ViewState:
-        """What the view shows, read from where it lives: the vehicle's state in the MAVLink
-        session, the path and hold in the leg being flown, the verdict in the health check,
-        the map, the sectors and the depth preview in perception's newest reports."""
-        companion = self.companion
-        state = companion.session.state
-        flight = companion.sequencer.flight
-        phase = companion.sequencer.phase
-        health = companion.health
-        position = attitude = None
-        if state.position is not None and state.attitude is not None:
-            position = state.position.value.ned
-            att = state.attitude.value
-            attitude = (att.roll_rad, att.pitch_rad, att.yaw_rad)
-        flying = phase == Phase.ACTIVE
-        failsafe = health is not None and health.action is Action.HOLD
-        sp = flight.last_setpoint
-        p = self.perception
-        sectors = p.latest_sectors if p is not None else None
-        return ViewState(
-            t_s=now, position=position, attitude_rad=attitude,
-            path=flight.path if flying else None,
-            reference=sp.position_ned if flying and sp is not None else None,
-            holding=flying and (failsafe or flight.holding_at is not None),
-            holding_at=flight.holding_at if flying else None,
-            action=health.action.value if health is not None else "unknown",
-            reasons=health.reasons if health is not None else (),
-            phase=phase.value, system_status=companion.session.system_status,
-            sectors_cm=sectors.distances_cm if sectors is not None else None,
-            sectors_max_cm=sectors.max_cm if sectors is not None else 0,
-            map=p.latest.map if p is not None and p.latest is not None else None,
-            depth=p.poll_preview() if p is not None else None)
 
     async def _perception_died(self) -> None:
         """No map from now on: the camera failsafe holds the vehicle; once it is disarmed
@@ -340,6 +308,40 @@ class Daemon:
             if last is not None and self.clock.now() - last < _LOOP_STALE_S * self.clock.scale:
                 self.notifier.watchdog()
             await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
+
+
+def view_state(companion: Companion, perception, now: float) -> ViewState:
+    """What the live view shows, read from where it lives: the vehicle's state in the MAVLink
+    session, the path and hold in the leg being flown, the verdict in the health check, and
+    from `perception` (a PerceptionProcess, or None) its newest map, sectors and depth
+    preview."""
+    state = companion.session.state
+    flight = companion.sequencer.flight
+    phase = companion.sequencer.phase
+    health = companion.health
+    position = attitude = None
+    if state.position is not None and state.attitude is not None:
+        position = state.position.value.ned
+        att = state.attitude.value
+        attitude = (att.roll_rad, att.pitch_rad, att.yaw_rad)
+    flying = phase == Phase.ACTIVE
+    failsafe = health is not None and health.action is Action.HOLD
+    sp = flight.last_setpoint
+    p = perception
+    sectors = p.latest_sectors if p is not None else None
+    return ViewState(
+        t_s=now, position=position, attitude_rad=attitude,
+        path=flight.path if flying else None,
+        reference=sp.position_ned if flying and sp is not None else None,
+        holding=flying and (failsafe or flight.holding_at is not None),
+        holding_at=flight.holding_at if flying else None,
+        action=health.action.value if health is not None else "unknown",
+        reasons=health.reasons if health is not None else (),
+        phase=phase.value, system_status=companion.session.system_status,
+        sectors_cm=sectors.distances_cm if sectors is not None else None,
+        sectors_max_cm=sectors.max_cm if sectors is not None else 0,
+        map=p.latest.map if p is not None and p.latest is not None else None,
+        depth=p.poll_preview() if p is not None else None)
 
 
 def _view_publisher_class(config: Config):

@@ -27,7 +27,8 @@ class FoxglovePublisher:
     """One SDK context of its own (so two daemons in a process, as in the tests, do not share
     channels), a channel per topic, the server, and the MCAP writer when asked."""
 
-    def __init__(self, host: str, port: int, mcap_file: str = "") -> None:
+    def __init__(self, host: str, port: int, mcap_file: str) -> None:
+        """`mcap_file`: also record there ("" records nothing)."""
         self.context = foxglove.Context()
         self.channels = {
             topic: foxglove.Channel(topic, schema=foxglove.Schema(

@@ -145,10 +145,10 @@ def test_a_websocket_client_gets_every_channel_with_sane_content_and_the_mcap_ho
 def test_a_port_in_use_is_one_clear_error():
     from avoidd.errors import ViewError
 
-    first = FoxglovePublisher("127.0.0.1", 0)
+    first = FoxglovePublisher("127.0.0.1", 0, "")
     try:
         with pytest.raises(ViewError, match=rf"view: cannot serve on 127.0.0.1:{first.port}"):
-            FoxglovePublisher("127.0.0.1", first.port)
+            FoxglovePublisher("127.0.0.1", first.port, "")
     finally:
         first.close()
 
