@@ -116,18 +116,20 @@ class Daemon:
             delay = min(delay * 2, _OPEN_RETRY_MAX_S)
 
     async def run(self) -> None:
-        if not await self._open_link():
+        self._start_view()  # first: a port taken or an MCAP file there stops start-up (exit 2)
+        try:
+            opened = await self._open_link()
+        except BaseException:
+            self._stop_view()
+            raise
+        if not opened:
+            self._stop_view()
             log.info("avoidd stopped before the link opened")
             return
         if self.perception is not None:
             self.perception.start()
         if self.planner is not None:
             self.planner.start()
-        if self._view_publisher is not None:
-            view = self.config.view
-            self.view = self._view_publisher(view.host, view.port, view.mcap_file)
-            log.info("live view on %s%s", self.view.url,
-                     f", recording {view.mcap_file}" if view.mcap_file else "")
         log.info("avoidd running on %s", self.link.url)
         waiting = WaitingNotice(str(self.link.url), self.clock.now())
         self.notifier.status(f"waiting for the autopilot on {self.link.url}")
@@ -162,9 +164,7 @@ class Daemon:
                 self.recorder.close()
             if self.flight_logs is not None:
                 self.flight_logs.close()
-            if self.view is not None:
-                self.view.close()
-                self._log_view()
+            self._stop_view()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -277,6 +277,19 @@ class Daemon:
                 started = time.thread_time()
             self.view_cpu_s += time.thread_time() - started
             await self.clock.sleep(composer.next_s - self.clock.now())
+
+    def _start_view(self) -> None:
+        if self._view_publisher is None:
+            return
+        view = self.config.view
+        self.view = self._view_publisher(view.host, view.port, view.mcap_file)
+        log.info("live view on %s%s", self.view.url,
+                 f", recording {view.mcap_file}" if view.mcap_file else "")
+
+    def _stop_view(self) -> None:
+        if self.view is not None:
+            self.view.close()
+            self._log_view()
 
     def _log_view(self) -> None:
         """What the view cost, once at the end: sent, dropped, and its CPU in this loop."""

@@ -53,3 +53,86 @@ def test_the_view_on_with_the_extra_gives_the_publisher():
     pytest.importorskip("foxglove", reason="the view extra is not installed")
     assert _view_publisher_class(_view_on()).__name__ == "FoxglovePublisher"
     assert _view_publisher_class(default_config()) is None
+
+
+def _config_file(tmp_path: Path, view: dict) -> Path:
+    import yaml
+
+    from avoidd.sim.ports import free_port
+
+    path = tmp_path / "config.yaml"
+    path.write_text(yaml.safe_dump({
+        "link": {"url": f"udpin:127.0.0.1:{free_port()}"},
+        "camera": {"source": "none"},
+        "planning": {"planner": "straight_line"},
+        "recording": {"flight_logs": False},
+        "view": {"enabled": True, **view},
+    }))
+    return path
+
+
+def _daemon(config: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "avoidd", "run", "--config", str(config)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={"PYTHONPATH": str(ROOT)})
+
+
+def test_avoidd_run_with_a_view_port_in_use_exits_2_in_one_line(tmp_path):
+    pytest.importorskip("foxglove", reason="the view extra is not installed")
+    import socket
+
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        daemon = _daemon(_config_file(tmp_path, {"port": port}))
+        out, err = daemon.communicate(timeout=120)
+    assert daemon.returncode == 2, err
+    lines = [line for line in err.splitlines() if line.startswith("avoidd:")]
+    assert len(lines) == 1 and lines[0].startswith(
+        f"avoidd: view: cannot serve on 127.0.0.1:{port}"), err
+
+
+@pytest.mark.realtime
+def test_avoidd_run_serves_the_view_from_its_config_and_says_why_it_does_not_fly(tmp_path):
+    """No autopilot on the link: the view still comes up and shows the verdict."""
+    pytest.importorskip("foxglove", reason="the view extra is not installed")
+    pytest.importorskip("websockets", reason="the test client needs websockets")
+    import asyncio
+    import re
+    import signal
+
+    from view_testing import ViewClient
+
+    daemon = _daemon(_config_file(tmp_path, {"port": 0}))
+    try:
+        assert daemon.stderr is not None
+        url = None
+        for line in daemon.stderr:
+            found = re.search(r"live view on (ws://\S+)", line)
+            if found:
+                url = found.group(1)
+                break
+        assert url, "no live view line"
+
+        async def watch() -> dict:
+            client = await ViewClient.connect(url)
+            try:
+                await client.subscribe_all()
+                return await client.collect(lambda got: "/avoidd/health" in got, 30.0)
+            finally:
+                await client.close()
+
+        got = asyncio.run(watch())
+        (_, health), *_ = got["/avoidd/health"]
+        assert health["action"] == "stop" and health["phase"] == "idle"
+        assert "no autopilot heartbeat yet" in health["reasons"]
+        assert "/avoidd/pose" not in got  # no pose, no frames
+        daemon.send_signal(signal.SIGTERM)
+        _, rest = daemon.communicate(timeout=60)
+    finally:
+        if daemon.poll() is None:
+            daemon.kill()
+            daemon.wait()
+    assert daemon.returncode == 0, rest
+    assert re.search(r"live view: \d+ messages, \d+ kB sent", rest), rest
