@@ -5,8 +5,8 @@ with a client subscribed (--publish, needs the `view` extra).
 
 CPU is thread time of the view's own work, so a loaded machine does not inflate it: the tap
 and the composer (the daemon's event loop), the depth preview (the perception process's),
-and with --publish the SDK's threads (the process's other threads, from /proc). The
-percentages are of one core per second of flight.
+and with --publish the SDK's threads (its tokio runtime's, from /proc). The percentages
+are of one core per second of flight.
 
 Run: .venv/bin/python bench/view_cost.py [--publish] [--rate-hz 2] [--max-kbit-s 200]
 The last line is one JSON object.
@@ -65,16 +65,17 @@ class _Perception:
         return self.latest_preview
 
 
-def _other_threads_cpu_s() -> float:
-    """CPU seconds of this process's threads but the main one (the SDK's)."""
+def _sdk_threads_cpu_s() -> float:
+    """CPU seconds of foxglove-sdk's threads (its tokio runtime's, named tokio-*): not the
+    camera's render threads or the test client's."""
     tick = os.sysconf("SC_CLK_TCK")
     total = 0.0
-    main = str(threading.main_thread().native_id)
     for tid in os.listdir("/proc/self/task"):
-        if tid == main:
-            continue
         with open(f"/proc/self/task/{tid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
+            raw = f.read()
+        if not raw[raw.index("(") + 1:].startswith("tokio"):
+            continue
+        fields = raw.rsplit(")", 1)[1].split()
         total += (int(fields[11]) + int(fields[12])) / tick
     return total
 
@@ -122,7 +123,7 @@ def main() -> int:
         stop = threading.Event()
         thread = _client(publisher.url, stop, counts)
         time.sleep(1.0)
-    sdk_before = _other_threads_cpu_s()
+    sdk_before = _sdk_threads_cpu_s()
     costs: list[float] = []
     flown = {"start": None}
 
@@ -145,7 +146,7 @@ def main() -> int:
     flight.start()
     flight.fly_to_end(600)
     flown_s = flight.harness.now - (flown["start"] or 0.0)
-    sdk_cpu_s = _other_threads_cpu_s() - sdk_before if publisher is not None else 0.0
+    sdk_cpu_s = _sdk_threads_cpu_s() - sdk_before if publisher is not None else 0.0
     if publisher is not None:
         time.sleep(1.0)
         stop.set()

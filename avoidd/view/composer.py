@@ -2,12 +2,13 @@
 and a bandwidth cap. Sans-I/O: time comes in with the state, bytes go out to whoever sends.
 
 Bounded cost: everything goes at most `rate_hz` times a second (the track at a quarter of
-it, the map and the depth image only when new), and the whole stream stays under
+it, the map at half of it, the map and the depth image only when new), and the whole stream stays under
 `max_kbit_s` by a token bucket holding one second of it. A message that does not fit is
 dropped and counted, never queued: the next one carries newer news anyway. Messages go
 most useful first (the frames, the pose, the health, the plan, the sectors, then the track,
-the voxels and the depth image), so a tight cap starves the bulky ones; the voxels are not
-even extracted from the map while they could not be sent.
+the voxels and the depth image), so a tight cap starves the bulky ones. The voxels sent are
+the nearest that fit half the budget left (at most `max_voxels`), so the depth image after
+them still goes; while fewer than a hundred would fit, they are not even extracted.
 """
 
 from __future__ import annotations
@@ -25,9 +26,13 @@ from avoidd.view import messages as m
 from avoidd.view.depth import DepthPreview
 
 _TRACK_EVERY = 4  # the track goes every 4th update: it changes slowly and is the longest
+_VOXELS_EVERY = 2  # the map every other update: the bulkiest, and the costliest to extract
+_VOXEL_SHARE = 0.5  # of the budget left: the depth image after it gets the rest
 _TRACK_STEP_M = 0.25  # a point is kept once the vehicle moved this far from the last one
 _TRACK_POINTS = 600  # then every other point is dropped: the track's message stays bounded
 _VOXEL_BYTES = 16  # a voxel's share of a PointCloud message (12 bytes in base64)
+_CLOUD_BYTES = 400  # the rest of it (stamp, frame, fields), with room to spare
+_MIN_VOXELS = 100  # fewer than this nearest would show too little to be worth the CPU
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,8 @@ class ViewComposer:
                 t, pos, att[2], state.sectors_cm, state.sectors_max_cm))  # type: ignore[index]
         if seen.updates % _TRACK_EVERY == 1:
             yield from self._send(m.TOPIC_TRACK, m.track(t, seen.track))
-        if posed and state.map is not None and state.map.t_s != seen.map_t_s:
+        if posed and state.map is not None and state.map.t_s != seen.map_t_s and \
+                seen.updates % _VOXELS_EVERY == 1:
             seen.map_t_s = state.map.t_s
             yield from self._voxels(t, state.map, pos)  # type: ignore[arg-type]
         if state.depth is not None and state.depth.seq != seen.depth_seq:
@@ -142,11 +148,15 @@ class ViewComposer:
                 state.depth.t_s + self.wall_offset_s, state.depth.png))
 
     def _voxels(self, t: float, export: MapExport, here: NED) -> Iterator[tuple[str, bytes]]:
-        if self.budget.tokens < 200 + _VOXEL_BYTES * min(self.settings.max_voxels, 100):
+        """As many of the nearest voxels as half the budget left lets go now (at most
+        `max_voxels`); none extracted, and the map dropped, when fewer than _MIN_VOXELS
+        could."""
+        fit = int((self.budget.tokens * _VOXEL_SHARE - _CLOUD_BYTES) // _VOXEL_BYTES)
+        if fit < min(_MIN_VOXELS, self.settings.max_voxels):
             self.dropped[m.TOPIC_VOXELS] += 1  # not worth the CPU to extract: it cannot go
             return
         centres = near_voxels(export, here, self.settings.voxel_radius_m,
-                              self.settings.max_voxels)
+                              min(fit, self.settings.max_voxels))
         yield from self._send(m.TOPIC_VOXELS, m.voxel_cloud(t, centres))
 
     def _send(self, topic: str, message: dict) -> Iterator[tuple[str, bytes]]:

@@ -90,6 +90,13 @@ def test_the_map_and_the_image_go_only_when_new_and_the_track_every_fourth_updat
     assert all(m.TOPIC_POSE in s and m.TOPIC_HEALTH in s for s in sent)
 
 
+def test_a_new_map_goes_every_other_update():
+    composer = ViewComposer(DEFAULTS, 0.0)
+    sent = [m.TOPIC_VOXELS in _topics(composer.compose(_state(k * 0.5, map=_map(
+        [(2.0, 2.0, -2.5)], t_s=k * 0.5), depth=None))) for k in range(5)]
+    assert sent == [True, False, True, False, True]
+
+
 def test_due_keeps_the_rate():
     composer = ViewComposer(_settings(rate_hz=2.0), 0.0)
     assert composer.due(0.0)
@@ -174,3 +181,17 @@ def test_a_map_with_nothing_occupied_gives_no_voxels():
     tree.updateNode(np.array([1.0, 1.0, 1.0]), False)
     export = MapExport(tree.write(), 0.1, 1.0, 1, ((0, 0, 0), (1, 1, 1)))
     assert near_voxels(export, (0.0, 0.0, 0.0), 5.0, 10).shape == (0, 3)
+
+
+def test_the_voxels_sent_are_the_nearest_that_fit_the_budget_left():
+    import base64
+
+    wall = [(3.05, y + 0.05, z - 0.05) for y in np.arange(-2.0, 2.0, 0.1)
+            for z in np.arange(-3.0, -2.0, 0.1)]  # 400 voxels
+    composer = ViewComposer(_settings(max_kbit_s=100000.0), 0.0)
+    composer.budget.tokens = 10000.0  # the small messages, then half the rest: ~180 voxels
+    out = dict(composer.compose(_state(0.0, map=_map(wall), depth=None)))
+    cloud = json.loads(out[m.TOPIC_VOXELS])
+    n = len(base64.b64decode(cloud["data"])) // 12
+    assert 100 <= n < 400 and composer.dropped[m.TOPIC_VOXELS] == 0
+    assert composer.budget.tokens >= 0
