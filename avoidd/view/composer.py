@@ -3,12 +3,13 @@ and a bandwidth cap. Sans-I/O: time comes in with the state, bytes go out to who
 
 Bounded cost: everything goes at most `rate_hz` times a second (the track at a quarter of
 it, the map at half of it; the map and the depth image only when new), and the whole stream
-stays under `max_kbit_s` by a token bucket holding one second of it. A message that does not fit is
-dropped and counted, never queued: the next one carries newer news anyway. Messages go
-most useful first (the frames, the pose, the health, the plan, the sectors, then the track,
-the voxels and the depth image), so a tight cap starves the bulky ones. The voxels sent are
-the nearest that fit half the budget left (at most `max_voxels`), so the depth image after
-them still goes; while fewer than a hundred would fit, they are not even extracted.
+stays under `max_kbit_s` by a token bucket holding one second of it. A message that does
+not fit is dropped and counted, never queued: the next one carries newer news anyway.
+Messages go most useful first (the frames, the pose, the health, the plan, the sectors,
+then the track, the voxels and the depth image), so a tight cap starves the bulky ones. The
+voxels sent are the nearest that fit half the budget left (at most `max_voxels`), so the
+depth image after them still goes; while fewer than a hundred would fit, they are not even
+extracted.
 """
 
 from __future__ import annotations
