@@ -161,3 +161,37 @@ def test_an_mcap_file_that_exists_is_refused(tmp_path):
     with pytest.raises(ViewError, match="view.mcap_file: cannot write"):
         FoxglovePublisher("127.0.0.1", 0, str(path))
     assert path.read_bytes() == b"keep me"
+
+
+def test_a_stalled_client_never_makes_log_wait_and_gets_only_the_newest():
+    """The I/O edge drops, never queues: a client that stops reading does not slow `log`,
+    and what it gets when it reads again is the SDK's bounded backlog, not every message."""
+    import time
+
+    from avoidd.view.publisher import BACKLOG
+
+    publisher = FoxglovePublisher("127.0.0.1", 0, "")
+    payload = m.encode(m.depth_image(1.0, bytes(200_000)))  # ~270 kB each
+
+    async def stalled() -> tuple[float, int]:
+        client = await ViewClient.connect(publisher.url)
+        try:
+            await client.subscribe_all()
+            await asyncio.sleep(0.3)
+            slowest = 0.0
+            for k in range(400):  # ~100 MB: far past what the sockets buffer
+                started = time.perf_counter()
+                publisher.log(m.TOPIC_DEPTH, payload, k)
+                slowest = max(slowest, time.perf_counter() - started)
+            await asyncio.sleep(1.0)
+            got = await client.collect(lambda g: False, 3.0)
+            return slowest, len(got.get(m.TOPIC_DEPTH, []))
+        finally:
+            await client.close()
+
+    try:
+        slowest, received = asyncio.run(stalled())
+    finally:
+        publisher.close()
+    assert slowest < 0.1, slowest
+    assert 0 < received < 400 - BACKLOG, received
