@@ -94,10 +94,16 @@ def colour(rgba: Sequence[float]) -> dict[str, float]:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
+# Every primitive list of a SceneEntity, given even when empty: a viewer reading JSON need
+# not default a missing one.
+_PRIMITIVES = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
+               "models")
+
+
 def _entity(t_s: float, entity_id: str, **primitives: list) -> dict:
     return {"timestamp": stamp(t_s), "frame_id": FRAME_NED, "id": entity_id,
             "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
-            **primitives}
+            **{name: [] for name in _PRIMITIVES}, **primitives}
 
 
 def _line(points: Sequence[Sequence[float]], rgba: Sequence[float], thickness_px: float,
@@ -241,7 +247,9 @@ _SPHERE = _obj("foxglove.SpherePrimitive", pose=_POSE, size=_VECTOR, color=_COLO
 _ENTITY = _obj("foxglove.SceneEntity", timestamp=_TIME, frame_id=_STR, id=_STR,
                lifetime=_DURATION, frame_locked=_BOOL,
                metadata=_array(_obj("foxglove.KeyValuePair", key=_STR, value=_STR)),
-               lines=_array(_LINE), spheres=_array(_SPHERE))
+               lines=_array(_LINE), spheres=_array(_SPHERE),
+               **{name: _array({"type": "object"}) for name in _PRIMITIVES
+                  if name not in ("lines", "spheres")})
 _SCENE = _obj("foxglove.SceneUpdate",
               deletions=_array(_obj("foxglove.SceneEntityDeletion", timestamp=_TIME,
                                     type=_INT, id=_STR)),
