@@ -326,8 +326,8 @@ class Daemon:
 def view_state(companion: Companion, perception, now: float) -> ViewState:
     """What the live view shows, read from where it lives: the vehicle's state in the MAVLink
     session, the path and hold in the leg being flown, the verdict in the health check, and
-    from `perception` (a PerceptionProcess, or None) its newest map, sectors and depth
-    preview."""
+    from `perception` (a PerceptionProcess, or None) its newest sectors, and the voxels and
+    depth preview it made for the view."""
     state = companion.session.state
     flight = companion.sequencer.flight
     phase = companion.sequencer.phase
@@ -353,7 +353,7 @@ def view_state(companion: Companion, perception, now: float) -> ViewState:
         phase=phase.value, system_status=companion.session.system_status,
         sectors_cm=sectors.distances_cm if sectors is not None else None,
         sectors_max_cm=sectors.max_cm if sectors is not None else 0,
-        map=p.latest.map if p is not None and p.latest is not None else None,
+        voxels=p.poll_voxels() if p is not None else None,
         depth=p.poll_preview() if p is not None else None)
 
 

@@ -236,7 +236,5 @@ def sector_settings(config: Config) -> SectorSettings:
 
 
 def view_settings(config: Config) -> ViewSettings:
-    """The live view's rate, bandwidth cap and map extent (avoidd.view.composer)."""
-    view = config.view
-    return ViewSettings(rate_hz=view.rate_hz, max_kbit_s=view.max_kbit_s,
-                        voxel_radius_m=view.voxel_radius_m, max_voxels=view.max_voxels)
+    """The live view's rate and bandwidth cap (avoidd.view.composer)."""
+    return ViewSettings(rate_hz=config.view.rate_hz, max_kbit_s=config.view.max_kbit_s)

@@ -4,8 +4,8 @@ at `view.rate_hz` as the daemon does, optionally published through foxglove-sdk'
 with a client subscribed (--publish, needs the `view` extra).
 
 CPU is thread time of the view's own work, so a loaded machine does not inflate it: the tap
-and the composer (the daemon's event loop), the depth preview (the perception process's),
-and with --publish the SDK's threads (its tokio runtime's, from /proc). The percentages
+and the composer (the daemon's event loop), the depth preview and the voxels (the
+perception process's), and with --publish the SDK's threads (its tokio runtime's, from /proc). The percentages
 are of one core per second of flight.
 
 Run: .venv/bin/python bench/view_cost.py [--publish] [--rate-hz 2] [--max-kbit-s 200]
@@ -36,18 +36,37 @@ from avoidd.sim.in_memory import make_flight
 from avoidd.sim.world import load_world
 from avoidd.view.composer import ViewComposer
 from avoidd.view.depth import depth_preview
+from avoidd.view.voxels import NearVoxels, near_voxels
 
 TESTS = Path(__file__).resolve().parents[1] / "tests" / "view"
 
 
 class _Perception:
-    """The PerceptionProcess attributes the tap reads, from the onboard perception."""
+    """The PerceptionProcess attributes the tap reads, from the onboard perception: what the
+    perception process makes for the view (the depth preview, the voxels), made here at the
+    same rates and timed as the perception process's share."""
 
     def __init__(self, onboard, config) -> None:
         self.onboard, self.config = onboard, config
-        self.latest = self.latest_preview = None
-        self.preview_cpu_s = 0.0
+        self.latest_preview = self.latest_voxels = None
+        self.preview_cpu_s = self.voxels_cpu_s = 0.0
         self._seq = None
+        self._next_voxels_s = -1.0
+
+    def poll_voxels(self):
+        now = self.onboard.map_t_s
+        pose = self.onboard.vehicle.truth
+        if now is None or now < self._next_voxels_s:
+            return self.latest_voxels
+        self._next_voxels_s = now + 2.0 / self.config.view.rate_hz
+        export = self.onboard.pipeline.map.export(now)  # the report's, in the daemon
+        started = time.thread_time()
+        here = (pose.north_m, pose.east_m, pose.down_m)
+        centres = near_voxels(export, here, self.config.view.voxel_radius_m,
+                              self.config.view.max_voxels)
+        self.latest_voxels = NearVoxels(now, centres)
+        self.voxels_cpu_s += time.thread_time() - started
+        return self.latest_voxels
 
     @property
     def latest_sectors(self):
@@ -130,10 +149,6 @@ def main() -> int:
     def tick(now: float) -> None:
         if not composer.due(now):
             return
-        if flight.onboard.core.map_t_s is not None and (
-                perception.latest is None or perception.latest.t_s != flight.onboard.map_t_s):
-            perception.latest = dataclasses.replace(
-                _Report, map=flight.onboard.pipeline.map.export(now), t_s=now)
         flown["start"] = flown["start"] if flown["start"] is not None else now
         started = time.thread_time()
         for topic, data in composer.compose(view_state(flight.companion, perception, now)):
@@ -162,6 +177,7 @@ def main() -> int:
         "update_ms_max": round(float(ms.max()), 2),
         "loop_core_pct": round(100 * loop_cpu_s / flown_s, 2),
         "preview_core_pct": round(100 * perception.preview_cpu_s / flown_s, 2),
+        "voxels_core_pct": round(100 * perception.voxels_cpu_s / flown_s, 2),
         "sdk_core_pct": round(100 * sdk_cpu_s / flown_s, 2),
         "kbit_s": round(composer.bytes_sent * 8 / 1000 / flown_s, 1),
         "sent": {t: n for t, n in composer.sent.items()},
@@ -171,21 +187,13 @@ def main() -> int:
     print(f"{len(costs)} updates over {flown_s:.0f} s of flight at {view.rate_hz:g} Hz: "
           f"{figures['update_ms_mean']} ms mean, {figures['update_ms_p95']} ms p95, "
           f"{figures['update_ms_max']} ms max")
-    print(f"CPU, % of a core: the daemon's loop {figures['loop_core_pct']}, the depth "
-          f"preview {figures['preview_core_pct']}, the SDK's threads {figures['sdk_core_pct']}")
+    print(f"CPU, % of a core: the daemon's loop {figures['loop_core_pct']}, the SDK's threads "
+          f"{figures['sdk_core_pct']}; in the perception process, the depth preview "
+          f"{figures['preview_core_pct']}, the voxels {figures['voxels_core_pct']}")
     print(f"stream {figures['kbit_s']} kbit/s (cap {view.max_kbit_s:g}); dropped "
           f"{figures['dropped'] or 'none'}")
     print(json.dumps(figures))
     return 0
-
-
-@dataclasses.dataclass(frozen=True)
-class _ReportLike:
-    map: object
-    t_s: float
-
-
-_Report = _ReportLike(None, 0.0)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,9 @@ queue, newest first and dropped when the reader is slow, never queued without bo
 backstop's OBSTACLE_DISTANCE sectors go out through a second one as each frame comes,
 before it is mapped. With `record_dir` (`avoidd record`), every frame read is also written
 there, the frame half of the recording. With the live view on, a decimated PNG of a frame
-goes out through a third queue, at the view's rate at most, dropped when the daemon is slow.
+(at the view's rate) and the occupied voxels nearest the vehicle (at half of it, from a
+report's map) go out through two more queues, dropped when the daemon is slow: the view's
+costliest work is done here, not in the setpoint loop's process.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from avoidd.child_process import die_with_parent, drain, stop_child
 from avoidd.clock import Clock
@@ -37,6 +40,7 @@ from avoidd.perception.sources import make_source
 from avoidd.sensing.frame import DepthFrame
 from avoidd.sensing.recording import FrameWriter, RecordingError
 from avoidd.view.depth import DepthPreview, depth_preview
+from avoidd.view.voxels import NearVoxels, near_voxels
 
 __all__ = ["PerceptionProcess", "PerceptionReport", "worker_main"]
 
@@ -46,7 +50,7 @@ log = logging.getLogger(__name__)
 def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: Clock,
                 log_level: str = "INFO", record_dir: Path | None = None,
                 sectors: mp.Queue | None = None, camera=None,
-                previews: mp.Queue | None = None) -> None:
+                previews: mp.Queue | None = None, voxels: mp.Queue | None = None) -> None:
     """The worker's loop around PerceptionCore: read a frame, feed the core, push what comes
     out. `camera` (two shared doubles, NaN for none) gets each frame's arrival and since
     when frames repeat, for the daemon's health check to read at once: through the reports
@@ -62,7 +66,7 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
         source.open()
     recorder = _open_recorder(record_dir) if source is not None else None
     preview_period_s = 1.0 / config.view.rate_hz
-    next_preview_s = -math.inf
+    next_preview_s = next_voxels_s = -math.inf
     try:
         parent = os.getppid()
         while not stop.is_set():
@@ -99,12 +103,29 @@ def worker_main(config: Config, ring: PoseRing, reports: mp.Queue, stop, clock: 
                 # The daemon reads only the newest; a full queue means it is behind: drop.
                 with contextlib.suppress(queue.Full):
                     reports.put_nowait(report)
+                if voxels is not None and now >= next_voxels_s:
+                    next_voxels_s = now + 2.0 * preview_period_s
+                    _send_voxels(voxels, core, report, config)
     finally:
         if source is not None:
             source.close()
         if recorder is not None:
             with contextlib.suppress(OSError):
                 recorder.close()
+
+
+def _send_voxels(out: mp.Queue, core: PerceptionCore, report: PerceptionReport,
+                 config: Config) -> None:
+    """The voxels nearest the newest pose, from the report's map, for the live view."""
+    poses = core.pipeline.poses
+    newest = poses.newest_s
+    pose = None if newest is None else poses.at(newest, config.perception.pose_tolerance_s)
+    if pose is None:
+        return
+    centres = near_voxels(report.map, tuple(pose.translation), config.view.voxel_radius_m,
+                          config.view.max_voxels)
+    with contextlib.suppress(queue.Full):
+        out.put_nowait(NearVoxels(report.t_s, centres.astype(np.float32)))
 
 
 def _open_recorder(record_dir: Path | None) -> FrameWriter | None:
@@ -139,17 +160,20 @@ class PerceptionProcess:
         self.ring = PoseRing(ctx=ctx)
         self._reports: mp.Queue = ctx.Queue(maxsize=4)
         self._sectors: mp.Queue = ctx.Queue(maxsize=8)
-        self._previews: mp.Queue | None = ctx.Queue(maxsize=2) if config.view.enabled else None
+        view = config.view.enabled
+        self._previews: mp.Queue | None = ctx.Queue(maxsize=2) if view else None
+        self._voxels: mp.Queue | None = ctx.Queue(maxsize=2) if view else None
         self._stop = ctx.Event()
         self._camera = (ctx.Value("d", math.nan, lock=False),
                         ctx.Value("d", math.nan, lock=False))
         self._proc = ctx.Process(target=worker_main, name="avoidd-perception", daemon=True,
                                  args=(config, self.ring, self._reports, self._stop, clock,
                                        log_level, record_dir, self._sectors, self._camera,
-                                       self._previews))
+                                       self._previews, self._voxels))
         self.latest: PerceptionReport | None = None
         self.latest_sectors: ObstacleSectors | None = None
         self.latest_preview: DepthPreview | None = None
+        self.latest_voxels: NearVoxels | None = None
 
     def start(self) -> None:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # inherited by the spawned worker
@@ -195,6 +219,15 @@ class PerceptionProcess:
             if items:
                 self.latest_preview = items[-1]
         return self.latest_preview
+
+    def poll_voxels(self) -> NearVoxels | None:
+        """The newest voxels for the live view (None without the view), kept as
+        `latest_voxels`; without blocking."""
+        if self._voxels is not None:
+            items = drain(self._voxels)
+            if items:
+                self.latest_voxels = items[-1]
+        return self.latest_voxels
 
     def stop(self, timeout_s: float = 3.0) -> None:
         stop_child(self._proc, self._stop, timeout_s)

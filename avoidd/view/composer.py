@@ -2,14 +2,14 @@
 and a bandwidth cap. Sans-I/O: time comes in with the state, bytes go out to whoever sends.
 
 Bounded cost: everything goes at most `rate_hz` times a second (the track at a quarter of
-it, the map at half of it; the map and the depth image only when new), and the whole stream
-stays under `max_kbit_s` by a token bucket holding one second of it. A message that does
+it; the voxels and the depth image only when the perception process made new ones, which it
+does at half that rate and at that rate), and the whole stream stays under `max_kbit_s` by
+a token bucket holding one second of it. A message that does
 not fit is dropped and counted, never queued: the next one carries newer news anyway.
 Messages go most useful first (the frames, the pose, the health, the plan, the sectors,
 then the track, the voxels and the depth image), so a tight cap starves the bulky ones. The
-voxels sent are the nearest that fit half the budget left (at most `max_voxels`), so the
-depth image after them still goes; while fewer than a hundred would fit, they are not even
-extracted.
+voxels sent are the nearest that fit half the budget left, so the depth image after them
+still goes.
 """
 
 from __future__ import annotations
@@ -21,27 +21,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from avoidd.geometry import NED
-from avoidd.mapping.leaves_stream import parse_leaves
-from avoidd.mapping.snapshot import MapExport
 from avoidd.view import messages as m
 from avoidd.view.depth import DepthPreview
+from avoidd.view.voxels import NearVoxels
 
 _TRACK_EVERY = 4  # the track goes every 4th update: it changes slowly and is the longest
-_VOXELS_EVERY = 2  # the map every other update: the bulkiest, and the costliest to extract
 _VOXEL_SHARE = 0.5  # of the budget left: the depth image after it gets the rest
 _TRACK_STEP_M = 0.25  # a point is kept once the vehicle moved this far from the last one
 _TRACK_POINTS = 600  # then every other point is dropped: the track's message stays bounded
 _VOXEL_BYTES = 16  # a voxel's share of a PointCloud message (12 bytes in base64)
 _CLOUD_BYTES = 400  # the rest of it (stamp, frame, fields), with room to spare
-_MIN_VOXELS = 100  # fewer than this nearest would show too little to be worth the CPU
+_MIN_VOXELS = 100  # fewer than this nearest would show too little to be worth sending
 
 
 @dataclass(frozen=True)
 class ViewSettings:
     rate_hz: float
     max_kbit_s: float
-    voxel_radius_m: float
-    max_voxels: int
 
 
 @dataclass(frozen=True)
@@ -61,7 +57,7 @@ class ViewState:
     system_status: int = 0
     sectors_cm: np.ndarray | None = None
     sectors_max_cm: int = 0
-    map: MapExport | None = None
+    voxels: NearVoxels | None = None
     depth: DepthPreview | None = None
 
 
@@ -139,26 +135,22 @@ class ViewComposer:
                 t, pos, att[2], state.sectors_cm, state.sectors_max_cm))  # type: ignore[index]
         if seen.updates % _TRACK_EVERY == 1:
             yield from self._send(m.TOPIC_TRACK, m.track(t, seen.track))
-        if posed and state.map is not None and state.map.t_s != seen.map_t_s and \
-                seen.updates % _VOXELS_EVERY == 1:
-            seen.map_t_s = state.map.t_s
-            yield from self._voxels(t, state.map, pos)  # type: ignore[arg-type]
+        if state.voxels is not None and state.voxels.t_s != seen.map_t_s:
+            seen.map_t_s = state.voxels.t_s
+            yield from self._voxels(t, state.voxels)
         if state.depth is not None and state.depth.seq != seen.depth_seq:
             seen.depth_seq = state.depth.seq
             yield from self._send(m.TOPIC_DEPTH, m.depth_image(
                 state.depth.t_s + self.wall_offset_s, state.depth.png))
 
-    def _voxels(self, t: float, export: MapExport, here: NED) -> Iterator[tuple[str, bytes]]:
-        """As many of the nearest voxels as half the budget left lets go now (at most
-        `max_voxels`); none extracted, and the map dropped, when fewer than _MIN_VOXELS
-        could."""
+    def _voxels(self, t: float, voxels: NearVoxels) -> Iterator[tuple[str, bytes]]:
+        """As many of the nearest voxels as half the budget left lets go now; dropped when
+        fewer than _MIN_VOXELS would fit (of a map that holds more)."""
         fit = int((self.budget.tokens * _VOXEL_SHARE - _CLOUD_BYTES) // _VOXEL_BYTES)
-        if fit < min(_MIN_VOXELS, self.settings.max_voxels):
-            self.dropped[m.TOPIC_VOXELS] += 1  # not worth the CPU to extract: it cannot go
+        if fit < min(_MIN_VOXELS, len(voxels.centres)):
+            self.dropped[m.TOPIC_VOXELS] += 1
             return
-        centres = near_voxels(export, here, self.settings.voxel_radius_m,
-                              min(fit, self.settings.max_voxels))
-        yield from self._send(m.TOPIC_VOXELS, m.voxel_cloud(t, centres))
+        yield from self._send(m.TOPIC_VOXELS, m.voxel_cloud(t, voxels.centres[:max(fit, 0)]))
 
     def _send(self, topic: str, message: dict) -> Iterator[tuple[str, bytes]]:
         data = m.encode(message)
@@ -176,19 +168,3 @@ class ViewComposer:
         track.append(tuple(pos))  # type: ignore[arg-type]
         if len(track) > _TRACK_POINTS:
             del track[1:-1:2]
-
-
-def near_voxels(export: MapExport, here: NED, radius_m: float, limit: int) -> np.ndarray:
-    """Centres (N, 3) of the map's occupied leaves within `radius_m` of `here`, the nearest
-    `limit` of them. A merged leaf (a block of voxels all occupied) is shown by its centre:
-    the view needs the obstacle's place, not every voxel of it. numpy only (see
-    avoidd.mapping.leaves_stream): a few ms on a full window."""
-    leaves = parse_leaves(export)
-    occupied = leaves.occupied
-    first, size = leaves.first[occupied], leaves.size[occupied]
-    centres = (first + size[:, None] / 2.0) * export.resolution_m
-    d2 = np.sum((centres - np.asarray(here, dtype=float)) ** 2, axis=1)
-    keep = np.flatnonzero(d2 <= radius_m * radius_m)
-    if len(keep) > limit:
-        keep = keep[np.argpartition(d2[keep], limit - 1)[:limit]]
-    return centres[keep]

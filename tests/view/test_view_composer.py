@@ -15,8 +15,9 @@ from avoidd.mapping.leaves import occupied_centres
 from avoidd.mapping.snapshot import MapExport
 from avoidd.settings_from_config import view_settings
 from avoidd.view import messages as m
-from avoidd.view.composer import TokenBucket, ViewComposer, ViewSettings, ViewState, near_voxels
+from avoidd.view.composer import TokenBucket, ViewComposer, ViewSettings, ViewState
 from avoidd.view.depth import DepthPreview
+from avoidd.view.voxels import NearVoxels, near_voxels
 
 DEFAULTS = view_settings(default_config())
 
@@ -49,6 +50,11 @@ def _map(points: list[tuple[float, float, float]], t_s: float = 1.0) -> MapExpor
     return map_export(points, t_s)
 
 
+def _voxels(points, t_s: float = 1.0, here=(1.0, 2.0, -2.5)) -> NearVoxels:
+    """What the perception process sends: the map's voxels nearest `here`."""
+    return NearVoxels(t_s, near_voxels(_map(points, t_s), here, 6.0, 3000))
+
+
 def _png(n: int) -> bytes:
     return bytes(range(256)) * (n // 256 + 1)
 
@@ -58,8 +64,8 @@ def _state(t_s: float, **changes) -> ViewState:
                 path=((1.0, 2.0, -2.5), (5.0, 2.0, -2.5)), reference=(1.5, 2.0, -2.5),
                 action="ok", phase="active", system_status=4,
                 sectors_cm=np.full(72, 801, np.uint16), sectors_max_cm=800)
-    if "map" not in changes:
-        base["map"] = _map([(2.0, 2.0, -2.5)])
+    if "voxels" not in changes:
+        base["voxels"] = _voxels([(2.0, 2.0, -2.5)])
     if "depth" not in changes:
         base["depth"] = DepthPreview(t_s, 1, 160, 120, _png(8000))
     return ViewState(**(base | changes))
@@ -83,17 +89,20 @@ def test_the_map_and_the_image_go_only_when_new_and_the_track_every_fourth_updat
     composer = ViewComposer(DEFAULTS, 0.0)
     state = _state(0.0)
     sent = [_topics(composer.compose(
-        ViewState(**(vars(state) | {"t_s": k * 0.5})))) for k in range(5)]
+        ViewState(**(vars(state) | {"t_s": k * 0.5})))) for k in range(5)]  # the same voxels
     assert [m.TOPIC_TRACK in s for s in sent] == [True, False, False, False, True]
     assert [m.TOPIC_VOXELS in s for s in sent] == [True, False, False, False, False]
     assert [m.TOPIC_DEPTH in s for s in sent] == [True, False, False, False, False]
     assert all(m.TOPIC_POSE in s and m.TOPIC_HEALTH in s for s in sent)
 
 
-def test_a_new_map_goes_every_other_update():
+def test_new_voxels_go_when_they_come():
     composer = ViewComposer(DEFAULTS, 0.0)
-    sent = [m.TOPIC_VOXELS in _topics(composer.compose(_state(k * 0.5, map=_map(
-        [(2.0, 2.0, -2.5)], t_s=k * 0.5), depth=None))) for k in range(5)]
+    made = [0.0, 0.0, 1.0, 1.0, 2.0]  # when the perception process made the ones it has
+    voxels = {t: _voxels([(2.0, 2.0, -2.5)], t_s=t) for t in set(made)}
+    sent = [m.TOPIC_VOXELS in _topics(composer.compose(_state(k * 0.5, voxels=voxels[t],
+                                                              depth=None)))
+            for k, t in enumerate(made)]
     assert sent == [True, False, True, False, True]
 
 
@@ -122,7 +131,7 @@ def test_the_whole_stream_stays_under_the_cap_over_a_flight():
     t = 0.0
     for k in range(100):  # 20 s, a new map and image every update
         t = k * 0.2
-        list(composer.compose(_state(t, map=_map([(2.0, 2.0, -2.5), (3.0, 1.0, -2.0)], t),
+        list(composer.compose(_state(t, voxels=_voxels([(2.0, 2.0, -2.5), (3.0, 1.0, -2.0)], t),
                                      depth=DepthPreview(t, k, 160, 120, _png(3000)))))
     capacity = cap_kbit_s * 125
     assert composer.bytes_sent <= capacity + t * cap_kbit_s * 125
@@ -130,27 +139,27 @@ def test_the_whole_stream_stays_under_the_cap_over_a_flight():
     assert composer.dropped[m.TOPIC_DEPTH] > 0
 
 
-def test_voxels_are_not_extracted_while_they_could_not_be_sent(monkeypatch):
-    calls = []
-    monkeypatch.setattr("avoidd.view.composer.near_voxels",
-                        lambda *a: calls.append(a) or np.empty((0, 3)))
+def test_voxels_are_dropped_while_too_few_would_fit():
+    wall = [(3.05, y + 0.05, z - 0.05) for y in np.arange(-2.0, 2.0, 0.1)
+            for z in np.arange(-3.0, -2.0, 0.1)]  # 400 voxels
     composer = ViewComposer(_settings(max_kbit_s=8.0), 0.0)
     composer.budget.tokens = 0.0
-    list(composer.compose(_state(0.0, depth=None)))
-    assert calls == [] and composer.dropped[m.TOPIC_VOXELS] == 1
+    assert m.TOPIC_VOXELS not in _topics(composer.compose(_state(0.0, voxels=_voxels(wall),
+                                                                 depth=None)))
+    assert composer.dropped[m.TOPIC_VOXELS] == 1
 
 
 def test_no_pose_yet_sends_health_and_plan_but_no_frames():
     composer = ViewComposer(DEFAULTS, 0.0)
     topics = _topics(composer.compose(_state(0.0, position=None, attitude_rad=None)))
     assert m.TOPIC_HEALTH in topics and m.TOPIC_PLAN in topics
-    assert not {m.TOPIC_TF, m.TOPIC_POSE, m.TOPIC_SECTORS, m.TOPIC_VOXELS} & set(topics)
+    assert not {m.TOPIC_TF, m.TOPIC_POSE, m.TOPIC_SECTORS} & set(topics)
 
 
 def test_the_track_is_thinned_by_distance_and_stays_bounded():
     composer = ViewComposer(_settings(max_kbit_s=100000.0), 0.0)
     for k in range(1500):  # 0.1 m steps north: a point every 0.3 m, then halved
-        list(composer.compose(_state(k * 0.5, position=(k * 0.1, 0.0, -2.0), map=None,
+        list(composer.compose(_state(k * 0.5, position=(k * 0.1, 0.0, -2.0), voxels=None,
                                      depth=None, sectors_cm=None, path=None)))
     track = composer._seen.track
     assert 300 <= len(track) <= 601
@@ -168,12 +177,13 @@ def test_near_voxels_are_the_maps_occupied_centres_within_the_radius():
     near = every[np.linalg.norm(every - np.array([0.0, 0.0, -2.0]), axis=1) <= 5.0]
     np.testing.assert_allclose(got[np.lexsort(got.T[::-1])], near, atol=1e-9)
     assert len(got) == 2
+    assert np.all(np.diff(np.linalg.norm(got - [0.0, 0.0, -2.0], axis=1)) >= 0)  # nearest first
 
 
 def test_near_voxels_keeps_the_nearest_when_there_are_too_many():
     export = _map([(x + 0.05, 0.05, -2.05) for x in np.arange(1.0, 4.0, 0.5)])
     got = near_voxels(export, (0.0, 0.0, -2.0), 10.0, 3)
-    assert sorted(round(p[0], 2) for p in got) == [1.05, 1.55, 2.05]
+    assert [round(p[0], 2) for p in got] == [1.05, 1.55, 2.05]
 
 
 def test_a_map_with_nothing_occupied_gives_no_voxels():
@@ -190,8 +200,10 @@ def test_the_voxels_sent_are_the_nearest_that_fit_the_budget_left():
             for z in np.arange(-3.0, -2.0, 0.1)]  # 400 voxels
     composer = ViewComposer(_settings(max_kbit_s=100000.0), 0.0)
     composer.budget.tokens = 10000.0  # the small messages, then half the rest: ~180 voxels
-    out = dict(composer.compose(_state(0.0, map=_map(wall), depth=None)))
+    voxels = _voxels(wall, here=(0.0, 0.0, -2.5))
+    out = dict(composer.compose(_state(0.0, voxels=voxels, depth=None)))
     cloud = json.loads(out[m.TOPIC_VOXELS])
-    n = len(base64.b64decode(cloud["data"])) // 12
-    assert 100 <= n < 400 and composer.dropped[m.TOPIC_VOXELS] == 0
+    sent = np.frombuffer(base64.b64decode(cloud["data"]), "<f4").reshape(-1, 3)
+    assert 100 <= len(sent) < 400 and composer.dropped[m.TOPIC_VOXELS] == 0
+    np.testing.assert_allclose(sent, voxels.centres[:len(sent)], atol=1e-6)  # the nearest
     assert composer.budget.tokens >= 0

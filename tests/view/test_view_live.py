@@ -27,6 +27,7 @@ from avoidd.view import messages as m  # noqa: E402
 from avoidd.view.composer import ViewComposer, ViewState  # noqa: E402
 from avoidd.view.depth import depth_preview  # noqa: E402
 from avoidd.view.publisher import FoxglovePublisher  # noqa: E402
+from avoidd.view.voxels import NearVoxels, near_voxels  # noqa: E402
 
 WALL_S = 1_766_660_000.0
 
@@ -46,7 +47,9 @@ def _state(t_s: float) -> ViewState:
         path=((3.0, 1.0, -2.5), (6.0, 2.0, -2.5), (9.0, 0.0, -2.5)),
         reference=(3.4, 1.1, -2.5), holding=False, action="ok", phase="active",
         system_status=4, sectors_cm=sectors, sectors_max_cm=800,
-        map=map_export([(4.55, 1.05, -2.45), (5.05, 1.55, -2.45), (30.05, 0.05, -2.45)]),
+        voxels=NearVoxels(9.0, near_voxels(map_export(
+            [(4.55, 1.05, -2.45), (5.05, 1.55, -2.45), (30.05, 0.05, -2.45)]),
+            (3.0, 1.0, -2.5), 6.0, 3000)),
         depth=_depth())
 
 
