@@ -5,8 +5,8 @@ with a client subscribed (--publish, needs the `view` extra).
 
 CPU is thread time of the view's own work, so a loaded machine does not inflate it: the tap
 and the composer (the daemon's event loop), the depth preview and the voxels (the
-perception process's), and with --publish the SDK's threads (its tokio runtime's, from /proc). The percentages
-are of one core per second of flight.
+perception process's), and with --publish the SDK's threads (its tokio runtime's, from
+/proc). The percentages are of one core per second of flight.
 
 Run: .venv/bin/python bench/view_cost.py [--publish] [--rate-hz 2] [--max-kbit-s 200]
 The last line is one JSON object.
