@@ -376,8 +376,9 @@ view:
   max_voxels: 3000
   # Pixels, 16..1280: the depth image is decimated to at most this wide.
   image_width_px: 160
-  # Path ending in .mcap: also record the stream there (refused if the file exists); ""
-  # records nothing. Foxglove, Lichtblick and the `mcap` library read it.
+  # Path ending in .mcap: also record the stream there; "" records nothing. A file already
+  # there is kept, and the new one gets the UTC time in its name (view-2026-05-01_14-03-27Z
+  # .mcap). Foxglove, Lichtblick and the `mcap` library read it.
   mcap_file: ""
 
 logging:

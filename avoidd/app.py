@@ -283,8 +283,8 @@ class Daemon:
             return
         view = self.config.view
         self.view = self._view_publisher(view.host, view.port, view.mcap_file)
-        log.info("live view on %s%s", self.view.url,
-                 f", recording {view.mcap_file}" if view.mcap_file else "")
+        path = self.view.mcap_path
+        log.info("live view on %s%s", self.view.url, f", recording {path}" if path else "")
 
     def _stop_view(self) -> None:
         if self.view is not None:

@@ -499,8 +499,9 @@ class ViewConfig(_Section):
                                min=10, max=100000)
     image_width_px: int = _setting(160, "the depth image is decimated to at most this wide",
                                    min=16, max=1280)
-    mcap_file: str = _setting("", "also record the stream to this .mcap file (refused if it "
-                              "exists); empty = no recording", check=_mcap_file)
+    mcap_file: str = _setting("", "also record the stream to this .mcap file (one there is "
+                              "kept: a new one gets the UTC time in its name); empty = no "
+                              "recording", check=_mcap_file)
 
 
 @dataclass(frozen=True)

@@ -54,10 +54,21 @@ class _Perception:
         self._next_voxels_s = -1.0
 
     def poll_voxels(self):
+        return self.latest_voxels
+
+    def poll_preview(self):
+        return self.latest_preview
+
+    def make(self) -> None:
+        """What the perception process would have sent by now (timed apart)."""
+        self._make_voxels()
+        self._make_preview()
+
+    def _make_voxels(self) -> None:
         now = self.onboard.map_t_s
         pose = self.onboard.vehicle.truth
         if now is None or now < self._next_voxels_s:
-            return self.latest_voxels
+            return
         self._next_voxels_s = now + 2.0 / self.config.view.rate_hz
         export = self.onboard.pipeline.map.export(now)  # the report's, in the daemon
         started = time.thread_time()
@@ -66,13 +77,12 @@ class _Perception:
                               self.config.view.max_voxels)
         self.latest_voxels = NearVoxels(now, centres)
         self.voxels_cpu_s += time.thread_time() - started
-        return self.latest_voxels
 
     @property
     def latest_sectors(self):
         return self.onboard.sectors
 
-    def poll_preview(self):
+    def _make_preview(self) -> None:
         seq = self.onboard._seq
         if seq != self._seq and self.onboard._last_depth is not None:
             self._seq = seq
@@ -81,7 +91,6 @@ class _Perception:
             self.latest_preview = depth_preview(frame, self.config.view.image_width_px,
                                                 self.config.perception.max_depth_m)
             self.preview_cpu_s += time.thread_time() - started
-        return self.latest_preview
 
 
 def _sdk_threads_cpu_s() -> float:
@@ -150,6 +159,7 @@ def main() -> int:
         if not composer.due(now):
             return
         flown["start"] = flown["start"] if flown["start"] is not None else now
+        perception.make()
         started = time.thread_time()
         for topic, data in composer.compose(view_state(flight.companion, perception, now)):
             if publisher is not None:

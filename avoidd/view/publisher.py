@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from pathlib import Path
 
 import foxglove
@@ -36,11 +37,13 @@ class FoxglovePublisher:
                 message_encoding="json", context=self.context)
             for topic, (name, schema) in SCHEMAS.items()}
         self.mcap = None
-        if mcap_file:
+        self.mcap_path = fresh_path(Path(mcap_file)) if mcap_file else None
+        if self.mcap_path is not None:
             try:
-                self.mcap = foxglove.open_mcap(Path(mcap_file), context=self.context)
+                self.mcap = foxglove.open_mcap(self.mcap_path, context=self.context)
             except Exception as err:  # the SDK raises its own error types for I/O
-                raise ViewError(f"view.mcap_file: cannot write {mcap_file}: {err}") from err
+                raise ViewError(f"view.mcap_file: cannot write {self.mcap_path}: {err}") \
+                    from err
         try:
             self.server = foxglove.start_server(
                 name="avoidd", host=host, port=port, context=self.context,
@@ -59,3 +62,16 @@ class FoxglovePublisher:
         self.server.stop()
         if self.mcap is not None:
             self.mcap.close()
+
+
+def fresh_path(path: Path) -> Path:
+    """`path`, or beside it a name stamped with the UTC time when it exists: a restarted
+    service records anew and never overwrites (nor refuses to start over) the last one."""
+    if not path.exists():
+        return path
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%SZ", time.gmtime())
+    for n in range(1000):
+        candidate = path.with_name(f"{path.stem}-{stamp}{f'-{n}' if n else ''}{path.suffix}")
+        if not candidate.exists():
+            return candidate
+    raise ViewError(f"view.mcap_file: no free name beside {path}")

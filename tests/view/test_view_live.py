@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import re
 
 import cv2
 import numpy as np
@@ -156,14 +157,25 @@ def test_a_port_in_use_is_one_clear_error():
         first.close()
 
 
-def test_an_mcap_file_that_exists_is_refused(tmp_path):
+def test_an_mcap_file_that_exists_is_kept_and_the_new_one_named_by_the_time(tmp_path):
+    path = tmp_path / "view.mcap"
+    path.write_bytes(b"keep me")
+    publisher = FoxglovePublisher("127.0.0.1", 0, str(path))
+    try:
+        assert publisher.mcap_path is not None and publisher.mcap_path != path
+        assert re.fullmatch(r"view-\d{4}-\d\d-\d\d_\d\d-\d\d-\d\dZ\.mcap",
+                            publisher.mcap_path.name)
+    finally:
+        publisher.close()
+    assert path.read_bytes() == b"keep me"
+    assert publisher.mcap_path.read_bytes().startswith(b"\x89MCAP")
+
+
+def test_an_mcap_file_that_cannot_be_written_is_one_clear_error(tmp_path):
     from avoidd.errors import ViewError
 
-    path = tmp_path / "old.mcap"
-    path.write_bytes(b"keep me")
     with pytest.raises(ViewError, match="view.mcap_file: cannot write"):
-        FoxglovePublisher("127.0.0.1", 0, str(path))
-    assert path.read_bytes() == b"keep me"
+        FoxglovePublisher("127.0.0.1", 0, str(tmp_path / "no" / "such" / "dir.mcap"))
 
 
 def test_a_stalled_client_never_makes_log_wait_and_gets_only_the_newest():
