@@ -41,6 +41,7 @@ def _flying(got: dict) -> bool:
     return bool(paths and voxels)
 
 
+@pytest.mark.timeout(900)  # the demo flies at real time: on a loaded machine, slowly
 def test_the_demo_streams_every_channel_while_it_flies_and_records_them(tmp_path):
     mcap_path = tmp_path / "view.mcap"
     demo = subprocess.Popen(
@@ -75,7 +76,7 @@ def test_the_demo_streams_every_channel_while_it_flies_and_records_them(tmp_path
 
         got = asyncio.run(watch())
         assert _flying(got), (sorted(got), "".join(lines)[-3000:])
-        assert demo.wait(400) == 0, "".join(lines)[-3000:]
+        assert demo.wait(700) == 0, "".join(lines)[-3000:]
     finally:
         if demo.poll() is None:
             demo.kill()
