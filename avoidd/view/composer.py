@@ -36,6 +36,9 @@ _MIN_VOXELS = 100  # fewer than this nearest would show too little to be worth s
 
 @dataclass(frozen=True)
 class ViewSettings:
+    """The composer's part of `view` (the perception process reads the rest: the image's
+    width, the voxels' radius and count)."""
+
     rate_hz: float
     max_kbit_s: float
 
