@@ -136,3 +136,26 @@ def test_avoidd_run_serves_the_view_from_its_config_and_says_why_it_does_not_fly
             daemon.wait()
     assert daemon.returncode == 0, rest
     assert re.search(r"live view: \d+ messages, \d+ kB sent", rest), rest
+
+
+def test_the_perception_process_sends_the_voxels_nearest_its_newest_pose():
+    import queue
+
+    from view_testing import map_export
+
+    from avoidd.perception.core import PerceptionCore, PerceptionReport
+    from avoidd.perception.pose_ring import PoseSample
+    from avoidd.perception.worker import _send_voxels
+
+    config = _view_on()
+    core = PerceptionCore.from_config(config)
+    export = map_export([(1.05, 0.05, -2.05), (3.05, 0.05, -2.05), (20.05, 0.05, -2.05)])
+    report = PerceptionReport(5.0, {}, {}, export)
+    out: queue.Queue = queue.Queue()
+    _send_voxels(out, core, report, config)
+    assert out.empty()  # no pose yet: no place to be near
+    core.add_pose(PoseSample(4.9, (4.0, 0.0, -2.0), 0.0, 0.0, 0.0))
+    _send_voxels(out, core, report, config)
+    sent = out.get_nowait()
+    assert sent.t_s == 5.0 and sent.centres.dtype.name == "float32"
+    assert [round(float(c[0]), 2) for c in sent.centres] == [3.05, 1.05]  # nearest first
