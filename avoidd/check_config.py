@@ -3,6 +3,7 @@ names checked, and one line of what matters most in a deployment."""
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -21,6 +22,7 @@ def check_config_main(path: str | Path) -> int:
         print(err.with_source(str(path)), file=sys.stderr)
         return 2
     problems, notes = check_sources(config)
+    problems += view_problems(config)
     for problem in problems:
         print(f"{path}: {problem}", file=sys.stderr)
     if problems:
@@ -32,6 +34,15 @@ def check_config_main(path: str | Path) -> int:
     for warning in service_warnings(config) + recording_warnings(config):
         print(f"warning: {warning}", file=sys.stderr)
     return 0
+
+
+def view_problems(config: Config) -> list[str]:
+    """The live view on without its extra: the daemon would refuse to start. Looked up, not
+    imported (the check stays as light as the daemon without the view)."""
+    if config.view.enabled and importlib.util.find_spec("foxglove") is None:
+        return ["view.enabled: needs the 'view' extra (foxglove-sdk is not installed): "
+                "pip install 'avoidd[view]'"]
+    return []
 
 
 def recording_warnings(config: Config) -> list[str]:

@@ -159,3 +159,21 @@ def test_the_perception_process_sends_the_voxels_nearest_its_newest_pose():
     sent = out.get_nowait()
     assert sent.t_s == 5.0 and sent.centres.dtype.name == "float32"
     assert [round(float(c[0]), 2) for c in sent.centres] == [3.05, 1.05]  # nearest first
+
+
+def test_check_config_refuses_the_view_on_without_its_extra(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    from avoidd.check_config import check_config_main
+
+    path = _config_file(tmp_path, {"port": 8765})
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "foxglove" else real(name, *a))
+    assert check_config_main(path) == 2
+    err = capsys.readouterr().err
+    assert err == (f"{path}: view.enabled: needs the 'view' extra (foxglove-sdk is not "
+                   "installed): pip install 'avoidd[view]'\n")
+    monkeypatch.setattr(importlib.util, "find_spec", real)
+    if real("foxglove") is not None:
+        assert check_config_main(path) == 0
