@@ -9,6 +9,8 @@ records the frames); the recorder only queues, so it can never stall or stop the
 With `recording.flight_logs`, each flight (arm to disarm) also gets a tlog of its own.
 A recording also gets events.jsonl (what planning and the health check did), and at each
 landing (a disarm on the ground) a child process writes its report.html (`avoidd report`).
+With `view.enabled`, a task taps the companion's and perception's state for the live view
+(avoidd.view): it drops what it cannot send and yields to the setpoint loop between messages.
 """
 
 from __future__ import annotations
@@ -27,19 +29,22 @@ from avoidd import params_file
 from avoidd.clock import Clock
 from avoidd.companion import Companion
 from avoidd.compat import BaseExceptionGroup, TaskGroup
-from avoidd.config import Config
+from avoidd.config import Config, ConfigError
 from avoidd.errors import ChildError, LinkError
 from avoidd.flight_logs import FlightLogs
 from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
+from avoidd.mission.sequencer import Phase
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
 from avoidd.planning.registry import planner_kind
 from avoidd.report.events import EventsFile
 from avoidd.safety.drop_notices import DropNotices
+from avoidd.safety.health import Action
 from avoidd.sensing.recording import BackgroundTlogWriter
-from avoidd.settings_from_config import make_replanner, session_settings
+from avoidd.settings_from_config import make_replanner, session_settings, view_settings
 from avoidd.systemd_notify import Notifier
+from avoidd.view.composer import ViewComposer, ViewState
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +104,10 @@ class Daemon:
                                    else self._rebuild_planner)
         self.companion.session.whole_frames = self.link.whole_frames
         self.stop_requested = asyncio.Event()
+        self._view_publisher = _view_publisher_class(config)
+        self.view = None  # the publisher, while running
+        self.view_composer: ViewComposer | None = None
+        self.view_cpu_s = 0.0  # the view loop's own CPU time (its SDK threads not counted)
         self._ready_sent = False
         self._map_t_s: float | None = None  # the newest map the worker made
 
@@ -128,7 +137,14 @@ class Daemon:
             delay = min(delay * 2, _OPEN_RETRY_MAX_S)
 
     async def run(self) -> None:
-        if not await self._open_link():
+        self._start_view()  # first: a port taken or an MCAP file there stops start-up (exit 2)
+        try:
+            opened = await self._open_link()
+        except BaseException:
+            self._stop_view()
+            raise
+        if not opened:
+            self._stop_view()
             log.info("avoidd stopped before the link opened")
             return
         if self.perception is not None:
@@ -146,6 +162,8 @@ class Daemon:
                 tg.create_task(self._link_notice_loop(waiting), name="link notice")
                 if self.perception is not None:
                     tg.create_task(self._perception_loop(), name="perception reports")
+                if self.view is not None:
+                    tg.create_task(self._view_loop(), name="live view")
                 tg.create_task(self._wait_for_stop(), name="shutdown")
         except BaseExceptionGroup as group:
             _, rest = group.split(_Shutdown)
@@ -169,6 +187,7 @@ class Daemon:
                 self.events.close()
             if self.flight_logs is not None:
                 self.flight_logs.close()
+            self._stop_view()
             log.info("avoidd stopped")
 
     def install_signal_handlers(self) -> None:
@@ -284,6 +303,49 @@ class Daemon:
                         report.map.num_leaves)
             await self.clock.sleep(period)
 
+    async def _view_loop(self) -> None:
+        """The live view: the state tapped each update, the composer's messages handed to
+        the publisher one at a time, yielding to the setpoint loop between them."""
+        assert self.view is not None
+        now = self.clock.now()
+        offset_s = time.time() - now  # the view shows wall-clock times
+        composer = ViewComposer(view_settings(self.config), now, offset_s)
+        self.view_composer = composer
+        while True:
+            now = self.clock.now()
+            started = time.thread_time()
+            state = view_state(self.companion, self.perception, now)
+            for topic, data in composer.compose(state):
+                self.view.log(topic, data, round((now + offset_s) * 1e9))
+                self.view_cpu_s += time.thread_time() - started
+                await asyncio.sleep(0)
+                started = time.thread_time()
+            self.view_cpu_s += time.thread_time() - started
+            await self.clock.sleep(composer.next_s - self.clock.now())
+
+    def _start_view(self) -> None:
+        if self._view_publisher is None:
+            return
+        view = self.config.view
+        self.view = self._view_publisher(view.host, view.port, view.mcap_file)
+        path = self.view.mcap_path
+        log.info("live view on %s%s", self.view.url, f", recording {path}" if path else "")
+
+    def _stop_view(self) -> None:
+        if self.view is not None:
+            self.view.close()
+            self._log_view()
+
+    def _log_view(self) -> None:
+        """What the view cost, once at the end: sent, dropped, and its CPU in this loop."""
+        c = self.view_composer
+        if c is None:
+            return
+        dropped = {t: n for t, n in c.dropped.items() if n}
+        log.info("live view: %d messages, %.0f kB sent, %.2f s CPU in the daemon's loop; "
+                 "dropped %s", sum(c.sent.values()), c.bytes_sent / 1000, self.view_cpu_s,
+                 dropped or "none")
+
     async def _perception_died(self) -> None:
         """No map from now on: the camera failsafe holds the vehicle; once it is disarmed
         (or the link is gone) the daemon exits 1 and systemd starts it afresh. Not a restart
@@ -322,6 +384,53 @@ class Landings:
             self._flying = False
             return True
         return False
+def view_state(companion: Companion, perception, now: float) -> ViewState:
+    """What the live view shows, read from where it lives: the vehicle's state in the MAVLink
+    session, the path and hold in the leg being flown, the verdict in the health check, and
+    from `perception` (a PerceptionProcess, or None) its newest sectors, and the voxels and
+    depth preview it made for the view."""
+    state = companion.session.state
+    flight = companion.sequencer.flight
+    phase = companion.sequencer.phase
+    health = companion.health
+    position = attitude = None
+    if state.position is not None and state.attitude is not None:
+        position = state.position.value.ned
+        att = state.attitude.value
+        attitude = (att.roll_rad, att.pitch_rad, att.yaw_rad)
+    flying = phase == Phase.ACTIVE
+    failsafe = health is not None and health.action is Action.HOLD
+    sp = flight.last_setpoint
+    p = perception
+    sectors = p.latest_sectors if p is not None else None
+    return ViewState(
+        t_s=now, position=position, attitude_rad=attitude,
+        path=flight.path if flying else None,
+        reference=sp.position_ned if flying and sp is not None else None,
+        holding=flying and (failsafe or flight.holding_at is not None),
+        holding_at=flight.holding_at if flying else None,
+        action=health.action.value if health is not None else "unknown",
+        reasons=health.reasons if health is not None else (),
+        phase=phase.value, system_status=companion.session.system_status,
+        sectors_cm=sectors.distances_cm if sectors is not None else None,
+        sectors_max_cm=sectors.max_cm if sectors is not None else 0,
+        voxels=p.poll_voxels() if p is not None else None,
+        depth=p.poll_preview() if p is not None else None)
+
+
+def _view_publisher_class(config: Config):
+    """The live view's publisher class, imported only when the view is on: the daemon
+    without the `view` extra never imports foxglove. A missing extra stops start-up."""
+    if not config.view.enabled:
+        return None
+    try:
+        from avoidd.view.publisher import FoxglovePublisher
+    except ModuleNotFoundError as err:
+        if (err.name or "").split(".")[0] != "foxglove":
+            raise
+        raise ConfigError("needs the 'view' extra (foxglove-sdk is not installed): "
+                          "pip install 'avoidd[view]'", key="view.enabled") from err
+    return FoxglovePublisher
 
 
 async def run_daemon(config: Config, record_dir: Path | None = None,

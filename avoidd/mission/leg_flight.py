@@ -110,6 +110,16 @@ class LegFlight:
         if leg.leashed:
             return "gave_up"
         return "planning" if leg.follower is None else "flying"
+    @property
+    def path(self) -> tuple[NED, ...] | None:
+        """The points of the path being flown (None: none, as while holding for one)."""
+        leg = self._leg
+        return None if leg is None or leg.follower is None else leg.follower.path.points
+
+    @property
+    def holding_at(self) -> NED | None:
+        """Where the vehicle holds (no path, or a failsafe hold), None while it flies on."""
+        return self._hold_at
 
     def drop(self) -> None:
         """End the leg (its planning too); the next `fly_to` plans anew from where it is."""
