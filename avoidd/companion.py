@@ -26,6 +26,7 @@ from avoidd.mavlink.fence import FENCE_PARAMS, autopilot_fence
 from avoidd.mavlink.session import (
     CommandDone,
     CompanionSession,
+    GuidedTarget,
     LinkLost,
     LinkUp,
     MissionDownloadFailed,
@@ -232,6 +233,8 @@ class Companion:
                 self._check_param(event)
             elif isinstance(event, ParamRequest):
                 self._on_param_request(event, now)
+            elif isinstance(event, GuidedTarget):
+                self.sequencer.on_guided_target(event.point, self.session.state, now)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())

@@ -65,9 +65,9 @@ def planner_state(phase: str, failsafe: bool, leg: str, takeoff: bool) -> Planne
         return PlannerState.PAUSED
     if phase == "handed_over":
         return PlannerState.HANDED_OVER
-    if phase == "finished":
+    if phase in ("finished", "goal_held"):
         return PlannerState.FINISHED
-    if phase != "active":
+    if phase not in ("active", "goal"):
         return PlannerState.IDLE
     if failsafe:
         return PlannerState.FAILSAFE

@@ -23,6 +23,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from avoidd.geo import GeoPoint
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.commands import CommandOutcome, CommandTracker
 from avoidd.mavlink.fence import FENCE_PARAMS
@@ -50,6 +51,9 @@ _SLOW_STREAMS_HZ = {
     "HOME_POSITION": 1.0,
     "GPS_GLOBAL_ORIGIN": 0.5,
     "MISSION_CURRENT": 1.0,
+    # The autopilot's guided target: how a goal set from the GCS map reaches us on a link
+    # that carries no GCS traffic (avoidd.mission.gcs_goal).
+    "POSITION_TARGET_GLOBAL_INT": 4.0,
 }
 # Autopilot parameters whose values the daemon checks (the companion judges them): asked for
 # once the link is up, again every _PARAM_RETRY_S until answered, at most _PARAM_TRIES times.
@@ -95,6 +99,15 @@ class ParamRequest:
 
 
 @dataclass(frozen=True)
+class GuidedTarget:
+    """The autopilot's POSITION_TARGET_GLOBAL_INT: where its GUIDED mode is flying to (AMSL).
+    ArduPilot Copter sends it only for a position target (ModeGuided::get_wp), so a target
+    set with a velocity, as avoidd's own legs are, is never reported."""
+
+    point: GeoPoint
+
+
+@dataclass(frozen=True)
 class MissionLoaded:
     items: tuple[MissionItem, ...]
     changed: bool
@@ -111,7 +124,10 @@ class CommandDone:
 
 
 Event = (LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
-         | ParamRequest)
+         | ParamRequest | GuidedTarget)
+_AMSL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _PARAM_REQUESTS = {"PARAM_REQUEST_LIST": "list", "PARAM_REQUEST_READ": "read",
                    "PARAM_SET": "set"}
 
@@ -275,6 +291,8 @@ class CompanionSession:
                 self.events.append(ParamValue(name, float(msg.param_value)))
         elif kind == "MISSION_CURRENT":
             self._on_mission_current(msg.total, now)
+        elif kind == "POSITION_TARGET_GLOBAL_INT":
+            self._on_guided_target(msg)
         elif kind.startswith("MISSION_") and self._download is not None:
             target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
             if target in ((0, 0), (self.codec.system_id, self.codec.component_id)):
@@ -336,6 +354,22 @@ class CompanionSession:
             self.send(self.codec.mav.timesync_encode(int(now * 1e9), msg.ts1))
         else:
             self.timesync.on_reply(msg.tc1, msg.ts1, now)
+
+    def _on_guided_target(self, msg: MAVLinkMessage) -> None:
+        """Only a position in an AMSL frame (ArduPilot reports MAV_FRAME_GLOBAL) or relative
+        to home is taken; a target without a position, or not finite, is no goal."""
+        if msg.type_mask & 0b111:
+            return
+        lat, lon, alt = msg.lat_int / 1e7, msg.lon_int / 1e7, float(msg.alt)
+        if msg.coordinate_frame in _RELATIVE_FRAMES:
+            if self.state.home is None:
+                return
+            alt += self.state.home.value.geo.alt_m
+        elif msg.coordinate_frame not in _AMSL_FRAMES:
+            return
+        if not (math.isfinite(alt) and -90 <= lat <= 90 and -180 <= lon <= 180):
+            return
+        self.events.append(GuidedTarget(GeoPoint(lat, lon, alt)))
 
     def _on_mission_current(self, total: int, now: float) -> None:
         # ArduPilot leaves mission_id at 0, so a changed item count is our cheap change signal.

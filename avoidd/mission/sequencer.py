@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 from enum import Enum
 
-from avoidd.geo import geo_to_ned
+from avoidd.geo import GeoPoint, geo_to_ned
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.commands import CommandOutcome
 from avoidd.mavlink.copter import CopterMode, mode_name
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import VehicleState
+from avoidd.mission.gcs_goal import GoalWatch, WatchedPort, check_goal
 from avoidd.mission.leg_flight import LegFlight
 from avoidd.mission.ports import INFO, WARNING, AutopilotPort, FlightObserver, has_pose
 from avoidd.mission.settings import SequencerSettings
@@ -62,6 +63,12 @@ class Phase(Enum):
     PAUSED = "paused"  # the pilot left GUIDED; resumes on GUIDED
     HANDED_OVER = "handed_over"  # we asked for LAND or RTL: the autopilot finishes the flight
     FINISHED = "finished"
+    GOAL = "goal"  # flying to a goal set from the GCS map (avoidd.mission.gcs_goal)
+    GOAL_HELD = "goal_held"  # at that goal, or holding after refusing one
+
+
+_FLYING = (Phase.ACTIVE, Phase.GOAL)  # phases that stream setpoints
+GOAL_SEQ = 0  # the "item" a GCS goal's leg reports as (item 0 is home, never a leg)
 
 
 class MissionSequencer:
@@ -69,8 +76,10 @@ class MissionSequencer:
                  port: AutopilotPort, observer: FlightObserver | None = None) -> None:
         """`observer`: told what planning did in flight (the simulator's reports)."""
         self.settings = settings
-        self.port = port
+        self.goals = GoalWatch(settings.max_accel_m_s2)
+        self.port = port = WatchedPort(port, self.goals)
         self.flight = LegFlight(settings, planning, port, observer)
+        self.goal: NED | None = None  # the GCS's goal, in phase GOAL
         self.phase = Phase.IDLE
         self.items: tuple[MissionItem, ...] = ()
         self.steps: list[Step] = []
@@ -122,9 +131,61 @@ class MissionSequencer:
             return
         self.port.statustext(outcome.describe(), WARNING)
 
+    def on_guided_target(self, point: GeoPoint, state: VehicleState, now: float) -> None:
+        """The autopilot reports its guided target (POSITION_TARGET_GLOBAL_INT). One set from
+        the GCS map, which the autopilot would fly straight, becomes a leg planned and flown
+        with avoidance; one out of bounds is refused in one line and the vehicle holds. A
+        goal interrupts the mission, which resumes when GUIDED is selected again."""
+        if (state.mode != CopterMode.GUIDED or not state.armed or state.origin is None
+                or state.home is None or not has_pose(state)):
+            return
+        pos = state.position.value  # type: ignore[union-attr]
+        origin = state.origin.value
+        goal = self.goals.reported(geo_to_ned(origin, point), pos.ned, pos.velocity, now)
+        if goal is None:
+            return
+        home = geo_to_ned(origin, state.home.value.geo)
+        where = f"{point.lat_deg:.6f} {point.lon_deg:.6f} at {home[2] - goal[2]:.1f} m"
+        if state.landed:
+            self.port.statustext(f"goal from GCS ignored, on the ground: {where}", WARNING)
+            return
+        if self._home_ned is None:
+            self._home_ned = home
+            self._update_fence()
+        why = check_goal(goal, pos.ned, self._bounds())
+        interrupted = self.phase == Phase.ACTIVE
+        self._drop_leg()
+        self._resume_pending, self._flap_told = None, False
+        self.flight.send(Setpoint(pos.ned), now)  # stop its straight flight at once
+        if why is not None:
+            self.goal, self.phase = None, Phase.GOAL_HELD
+            self.port.statustext(f"goal from GCS refused: {why}; holding", WARNING)
+            return
+        self.goal, self.phase = goal, Phase.GOAL
+        self.port.statustext(f"goal from GCS: flying to {where}")
+        if interrupted:
+            self.port.statustext(f"mission paused at item {self._current_seq()}: select "
+                                 "GUIDED again to resume", WARNING)
+
+    def _fly_goal(self, state: VehicleState, now: float, dt: float) -> None:
+        if state.mode != CopterMode.GUIDED:
+            if self.phase == Phase.GOAL:
+                self.port.statustext(f"goal from GCS abandoned ({mode_name(state.mode or 0)})",
+                                     WARNING)
+            self.phase, self.goal = Phase.PAUSED, None
+            self._drop_leg()
+            self._resume_pending, self._flap_told = None, False
+            return
+        if self.phase != Phase.GOAL or self.goal is None or not has_pose(state):
+            return
+        if self.flight.fly_to(self.goal, state, now, dt, 0.0, GOAL_SEQ):
+            self.phase = Phase.GOAL_HELD
+            self._hold_when_finished(state, now)
+            self.port.statustext("goal from GCS reached, holding")
+
     def stop(self, state: VehicleState, now: float) -> None:
         """Daemon shutdown: leave the vehicle holding where it is (position targets persist)."""
-        if self.phase == Phase.ACTIVE and state.mode == CopterMode.GUIDED and has_pose(state):
+        if self.phase in _FLYING and state.mode == CopterMode.GUIDED and has_pose(state):
             here = state.position.value.ned  # type: ignore[union-attr]
             self.port.send_setpoint(Setpoint(here), now)
             self.port.statustext("stopping: holding position", WARNING)
@@ -146,7 +207,7 @@ class MissionSequencer:
         the map. "position": zero-velocity targets in GUIDED, which the autopilot brakes to
         and holds (and which GUID_TIMEOUT ends if we die); "brake": BRAKE mode, once, after
         which the pilot selects GUIDED to fly on (the mission pauses as for any mode)."""
-        if self.phase != Phase.ACTIVE or state.mode != CopterMode.GUIDED or not state.armed:
+        if self.phase not in _FLYING or state.mode != CopterMode.GUIDED or not state.armed:
             return
         self._drop_leg()
         self.flight.release_hold()
@@ -173,6 +234,9 @@ class MissionSequencer:
                 return
         else:
             self._disarm_told = False
+        if self.phase in (Phase.GOAL, Phase.GOAL_HELD):
+            self._fly_goal(state, now, dt)
+            return
         if self.phase == Phase.HANDED_OVER or self.phase == Phase.FINISHED:
             return
         if self.phase == Phase.ACTIVE and mode != CopterMode.GUIDED:
@@ -249,7 +313,10 @@ class MissionSequencer:
         self.port.statustext(f"mission {word} at item {self._current_seq()}")
 
     def _on_disarmed(self) -> None:
-        if self.phase in (Phase.ACTIVE, Phase.HANDED_OVER, Phase.FINISHED, Phase.PAUSED):
+        self.goals.forget()
+        self.goal = None
+        if self.phase in (Phase.ACTIVE, Phase.HANDED_OVER, Phase.FINISHED, Phase.PAUSED,
+                          Phase.GOAL, Phase.GOAL_HELD):
             if self.phase == Phase.HANDED_OVER:
                 self.port.statustext("mission finished")
             self.phase = Phase.IDLE

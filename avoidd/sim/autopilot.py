@@ -177,6 +177,24 @@ class Autopilot:
         sp = decode_setpoint(msg, self.est_pos, self.airframe.yaw_rad)
         self.behaviour.setpoint(self, sp, t)
 
+    def guided_destination(self, point: GeoPoint, t: float) -> bool:
+        """A destination from the GCS (MISSION_ITEM current=2, MAV_CMD_DO_REPOSITION): in
+        GUIDED, armed and flying, a straight-line position target, as ArduPilot's
+        ModeGuided::set_destination; refused otherwise."""
+        if (self.mode != CopterMode.GUIDED or not self.armed or self.on_ground
+                or not isinstance(self.behaviour, Guided) or not self.behaviour.flying
+                or not self.ekf_ready):
+            return False
+        self.behaviour.destination(np.array(geo_to_ned(self.origin, point)), t)
+        return True
+
+    def guided_target(self) -> GeoPoint | None:
+        """GUIDED's position target as POSITION_TARGET_GLOBAL_INT reports it, or None."""
+        if self.mode != CopterMode.GUIDED or not isinstance(self.behaviour, Guided):
+            return None
+        target = self.behaviour.reported_target
+        return None if target is None else ned_to_geo(self.origin, *target)
+
     def avoidance(self, t: float, position_target: bool = False) -> VelocityLimit | None:
         """Simple avoidance's velocity limit now, or None: disabled, no proximity data, or a
         position target (which ArduPilot does not limit, see avoidd.sim.proximity)."""

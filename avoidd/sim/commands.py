@@ -22,6 +22,7 @@ from avoidd.sim.yaw_control import YawTarget
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 FAILED = mavlink.MAV_RESULT_FAILED
+DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 C = mavlink
 # Commands that ArduPilot Copter answers by switching mode.
@@ -68,6 +69,7 @@ class CommandHandler:
             C.MAV_CMD_CONDITION_YAW: self._condition_yaw,
             C.MAV_CMD_DO_SET_HOME: self._set_home,
             C.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            C.MAV_CMD_DO_REPOSITION: self._reposition,
             C.MAV_CMD_GET_HOME_POSITION: self._get_home_position,
             C.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             C.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
@@ -81,7 +83,9 @@ class CommandHandler:
         handler = self._table.get(cmd.command)
         if handler is None:
             return UNSUPPORTED
-        if not all(math.isfinite(p) for p in cmd.params[:4]):
+        # DO_REPOSITION's param4 (yaw) is NaN for "keep the heading", as MAVLink says.
+        nan_ok = 4 if cmd.command != C.MAV_CMD_DO_REPOSITION else 3
+        if not all(math.isfinite(p) for p in cmd.params[:nan_ok]):
             return FAILED
         return handler(cmd, streams, reply, now)
 
@@ -130,6 +134,27 @@ class CommandHandler:
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat == 0 and lon == 0):
             return FAILED
         return ACCEPTED if self.ap.set_home(GeoPoint(lat, lon, alt)) else FAILED
+
+    def _reposition(self, cmd: Command, streams: StreamSchedule, reply: Reply,
+                    now: float) -> int:
+        """MAV_CMD_DO_REPOSITION, as ArduPilot Copter's handle_command_int_do_reposition:
+        COMMAND_INT only; outside GUIDED denied (the CHANGE_MODE flag is not modelled); a
+        bad position denied; a destination GUIDED cannot take failed."""
+        if not cmd.is_int:
+            return UNSUPPORTED
+        if self.ap.mode != CopterMode.GUIDED:
+            return DENIED
+        lat, lon = cmd.latlon_deg()
+        alt = cmd.params[6]
+        if not (math.isfinite(alt) and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            return DENIED
+        if cmd.frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                         mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            alt += self.ap.home.alt_m
+        elif cmd.frame not in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT):
+            return DENIED
+        ok = self.ap.guided_destination(GeoPoint(lat, lon, alt), now)
+        return ACCEPTED if ok else FAILED
 
     def _set_mission_current(self, cmd: Command, streams: StreamSchedule, reply: Reply,
                              now: float) -> int:

@@ -7,6 +7,7 @@ bytes from the vehicle, API calls queue work, and `poll(now)` returns the bytes 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -47,6 +48,7 @@ class GroundStation:
         self._next_heartbeat = now
 
         self.last_ack: dict[int, int] = {}
+        self.guided_acks: list[int] = []  # MISSION_ACK.type outside an upload (fly_to_here)
         self.command_timeouts: list[int] = []
         self.statustexts: list[tuple[float, int, int, int, str]] = []
         # (time, source component, name, value) of every NAMED_VALUE_FLOAT and PARAM_VALUE
@@ -152,6 +154,24 @@ class GroundStation:
         """Take off to `alt_m` metres above home (param7), as ArduPilot Copter reads it."""
         self.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0.0,) * 6 + (float(alt_m),), now)
 
+    def fly_to_here(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        """A goal picked on the map, as MAVProxy's `guided LAT LON ALT` and Mission Planner's
+        "Fly To Here" send it: MISSION_ITEM_INT with current=2, `alt_m` above home. The
+        vehicle answers with a MISSION_ACK (kept in `guided_acks`)."""
+        self._send(self._codec.mav.mission_item_int_encode(
+            self.target_system, self.target_component, 0,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_WAYPOINT, 2, 0,
+            0.0, 0.0, 0.0, 0.0, round(lat_deg * 1e7), round(lon_deg * 1e7), float(alt_m)))
+
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        """A goal as QGroundControl's "Go to location" sends it: COMMAND_INT
+        MAV_CMD_DO_REPOSITION, `alt_m` above home (answered by COMMAND_ACK, `last_ack`)."""
+        self._send(self._codec.mav.command_int_encode(
+            self.target_system, self.target_component,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
+            -1.0, 0.0, 0.0, math.nan, round(lat_deg * 1e7), round(lon_deg * 1e7),
+            float(alt_m)))
+
     def _send_command(self, command: int, pending: _PendingCommand) -> None:
         self._send(self._codec.mav.command_long_encode(
             self.target_system, self.target_component, command, pending.confirmation,
@@ -217,6 +237,7 @@ class GroundStation:
 
     def _on_mission_ack(self, msg: MAVLinkMessage) -> None:
         if self._upload_state != "in_progress":
+            self.guided_acks.append(msg.type)
             return
         if msg.type == mavlink.MAV_MISSION_ACCEPTED:
             # An ACCEPTED before the last item went out is a stale ACK of an earlier transfer.

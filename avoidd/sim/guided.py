@@ -1,5 +1,11 @@
 """GUIDED mode: take-off on command, then follow SET_POSITION_TARGET_LOCAL_NED setpoints.
 
+A destination from the GCS (a MISSION_ITEM with current=2, MAV_CMD_DO_REPOSITION) is, as in
+ArduPilot's ModeGuided::set_destination, a position target flown to in a straight line. Like
+ModeGuided::get_wp, `reported_target` is the target while it is a position alone (a
+destination, a position-only setpoint, the hold after a take-off), which POSITION_TARGET_
+GLOBAL_INT reports; a target with a velocity is not reported.
+
 As ArduPilot Copter: position targets are held forever; their velocity/acceleration
 feed-forward moves the target along and stops after GUID_TIMEOUT without a new setpoint;
 velocity and acceleration targets stop after GUID_TIMEOUT, then the vehicle holds where it
@@ -43,6 +49,7 @@ class Guided(Behaviour):
         self._acc = np.zeros(3)
         self._yaw: YawTarget | None = None  # None: face the direction of travel
         self._last_setpoint_s = -math.inf
+        self._position_only = False  # ArduPilot's SubMode::Pos (or WP): get_wp reports it
 
     @property
     def flying(self) -> bool:
@@ -59,6 +66,22 @@ class Guided(Behaviour):
         super().shift(step_ned)
         self._pos = self._pos + step_ned
 
+    def destination(self, pos_ned: np.ndarray, t: float) -> None:
+        """A position target with no velocity, flown to at WPNAV speed in a straight line."""
+        self._pos = np.array(pos_ned, dtype=float)
+        self._vel = np.zeros(3)
+        self._acc = np.zeros(3)
+        self._last_setpoint_s = t
+        self._position_only = True
+        self.submode = Submode.POSITION
+
+    @property
+    def reported_target(self) -> np.ndarray | None:
+        """What POSITION_TARGET_GLOBAL_INT reports (NED), or None: none is sent."""
+        if self.submode is Submode.POSITION and self._position_only:
+            return self._pos.copy()
+        return None
+
     def set_yaw(self, target: YawTarget) -> None:
         self._yaw = target
 
@@ -73,6 +96,7 @@ class Guided(Behaviour):
         zero = np.zeros(3)
         self._vel = sp.vel_ned if sp.vel_ned is not None else zero
         self._acc = sp.acc_ned if sp.acc_ned is not None else zero
+        self._position_only = sp.vel_ned is None and sp.acc_ned is None
         if sp.kind is SetpointKind.POSITION:
             self._pos = sp.pos_ned
             self.submode = Submode.POSITION
@@ -100,6 +124,7 @@ class Guided(Behaviour):
         if self.submode is Submode.TAKEOFF:
             if abs(ap.est_pos[2] - self._pos[2]) < TAKEOFF_DONE_M:
                 self.submode = Submode.POSITION
+                self._position_only = True
             return hold_at(self._pos), HOLD_YAW if self._yaw is None else self._yaw
         if self.submode in (Submode.VELOCITY, Submode.ACCELERATION) and timed_out:
             self._enter_hold(ap)
@@ -125,6 +150,7 @@ class Guided(Behaviour):
         return hold_at(self._pos), yaw
 
     def _enter_hold(self, ap: ModeVehicle) -> None:
+        self._position_only = False
         self._pos = ap.controller.stopping_point()
         self._vel = np.zeros(3)
         self._acc = np.zeros(3)

@@ -82,8 +82,12 @@ class MissionServer:
 
     def __init__(self, store: MissionStore, send: Send,
                  home_item: Callable[[], MissionItem],
-                 on_current: Callable[[int, float], bool]) -> None:
+                 on_current: Callable[[int, float], bool],
+                 on_guided: Callable[[MissionItem, float], bool] | None = None) -> None:
+        """`on_guided(item, now)`: a guided-mode waypoint (an item with current=2), which
+        ArduPilot never stores but flies to in GUIDED; True when taken."""
         self.store = store
+        self._on_guided = on_guided
         self._send = send
         self._home_item = home_item
         self._on_current = on_current
@@ -150,6 +154,16 @@ class MissionServer:
         self._request_next(self._upload, now)
 
     def _on_item(self, channel: int, msg: MAVLinkMessage, now: float) -> None:
+        if msg.current == 2:
+            # GCS_MAVLINK::handle_mission_item: current=2 is a "guided mode" waypoint, not
+            # part of any upload, answered by MISSION_ACK ACCEPTED or ERROR.
+            item = MissionItem.from_msg(msg)
+            ok = self._on_guided is not None and \
+                validate_item(replace(item, seq=1)) == mavlink.MAV_MISSION_ACCEPTED and \
+                self._on_guided(item, now)
+            self._ack(channel, _peer(msg), mavlink.MAV_MISSION_ACCEPTED if ok
+                      else mavlink.MAV_MISSION_ERROR, MISSION)
+            return
         up = self._upload
         if up is None or not self._is_uploader(channel, msg):
             return  # stray or another link's: never disturbs the upload in progress

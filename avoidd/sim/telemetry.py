@@ -64,6 +64,7 @@ class Telemetry:
             m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
             m.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
             m.MAVLINK_MSG_ID_SIM_STATE: self.sim_state,
+            m.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: self.position_target_global_int,
         }
 
     @property
@@ -121,6 +122,17 @@ class Telemetry:
             *map(float, q), roll, pitch, af.yaw_rad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
             here.lat_deg, here.lon_deg, here.alt_m, 0.0, 0.0, float(v[0]), float(v[1]),
             float(v[2]), _deg_e7(here.lat_deg), _deg_e7(here.lon_deg))
+
+    def position_target_global_int(self, now: float) -> MAVLinkMessage | None:
+        """GUIDED's position target, as ArduPilot Copter's send_position_target_global_int:
+        only while get_wp has one, in MAV_FRAME_GLOBAL (AMSL), every field but the
+        position ignored (0xFFF8)."""
+        target = self.ap.guided_target()
+        if target is None or not self.ap.ekf_ready:
+            return None
+        return _F.position_target_global_int_encode(
+            self._boot_ms(now), mavlink.MAV_FRAME_GLOBAL, 0xFFF8, _deg_e7(target.lat_deg),
+            _deg_e7(target.lon_deg), target.alt_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def global_position_int(self, now: float) -> MAVLinkMessage:
         ap = self.ap

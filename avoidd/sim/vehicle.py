@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from avoidd.geo import GeoPoint
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.sim import params
@@ -46,7 +47,7 @@ class SimVehicle:
         self._telemetry = Telemetry(self._ap)
         self._commands = CommandHandler(self._ap, self._telemetry)
         self._missions = MissionServer(self._ap.mission, self._send, self._home_item,
-                                       self._ap.set_mission_current)
+                                       self._ap.set_mission_current, self._guided_item)
         self._channels: dict[int, _Channel] = {}
         self._unasked = ON_REQUEST_INTERVALS_S if options.streams_on_request else \
             DEFAULT_INTERVALS_S
@@ -251,6 +252,17 @@ class SimVehicle:
                 self._broadcast(msg)
         if ev.mission_current_changed:
             self._broadcast(self._telemetry.mission_current(now))
+
+    def _guided_item(self, item: MissionItem, now: float) -> bool:
+        """A guided waypoint (MISSION_ITEM current=2): ModeAuto::do_guided takes only
+        NAV_WAYPOINT, and only in GUIDED; its altitude relative to home in *_RELATIVE_ALT."""
+        if item.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+            return False
+        alt = item.z
+        if item.frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                          mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            alt += self._ap.home.alt_m
+        return self._ap.guided_destination(GeoPoint(item.lat_deg, item.lon_deg, alt), now)
 
     def _home_item(self) -> MissionItem:
         home = self._ap.home

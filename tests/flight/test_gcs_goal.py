@@ -1,0 +1,110 @@
+"""Goals from the GCS map (avoidd.mission.gcs_goal): a goal sent as MAVProxy's `guided` and
+Mission Planner's "Fly To Here" send it is flown round the single obstacle with no collision
+(judged against the true world), where the autopilot alone flies it straight into the box;
+one out of bounds is refused in one line and the vehicle holds."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from avoidd.config import default_config
+from avoidd.geo import ned_to_geo
+from avoidd.mavlink.codec import mavlink
+from avoidd.settings_from_config import airframe_half_m
+from avoidd.sim.assessment import clearance
+from avoidd.sim.in_memory import make_flight
+from avoidd.sim.scenario import Scenario, load_scenario, scenario_config, scenario_options
+
+MARGIN_M = default_config().planning.margin_m
+GOAL_NED = (16.0, 0.0)  # beyond the 1 x 4 x 3 m box 8 m north of home
+GOAL_ALT_M = 2.0
+
+
+def _hovering():
+    """The vehicle hovering at 2 m over home in GUIDED, its one-item mission (the take-off)
+    finished, the single_obstacle world in front of it."""
+    scenario = Scenario("single_obstacle", seed=0)
+    config = scenario_config(scenario.mode, None)
+    world, items = load_scenario(scenario, config)
+    flight = make_flight(config=config, options=scenario_options(scenario, world.spec.home),
+                         world=world)
+    flight.upload(items[:2])
+    flight.start()
+    assert flight.harness.run_until(
+        lambda: any("mission finished" in t for t in flight.texts()), 60), flight.texts()
+    flight.harness.run_for(2.0)
+    return flight, world, config
+
+
+def _goal_geo(flight, north: float, east: float):
+    return ned_to_geo(flight.sim.options.home, north, east, 0.0)
+
+
+def _run_goal(flight, react: bool = True) -> None:
+    if not react:  # the autopilot alone: avoidd never hears of the goal
+        flight.companion.sequencer.on_guided_target = lambda *args: None
+    goal = _goal_geo(flight, *GOAL_NED)
+    flight.gcs.fly_to_here(goal.lat_deg, goal.lon_deg, GOAL_ALT_M)
+    flight.harness.run_until(lambda: any("reached" in t for t in flight.texts()[-2:])
+                             or (not react and _near_goal(flight, 0.5) and _still(flight)), 90)
+    flight.harness.run_for(2.0)
+
+
+def _near_goal(flight, within_m: float) -> bool:
+    s = flight.sim.truth
+    return math.hypot(s.north_m - GOAL_NED[0], s.east_m - GOAL_NED[1]) <= within_m
+
+
+def _still(flight) -> bool:
+    s = flight.sim.truth
+    return math.hypot(s.vn_m_s, s.ve_m_s) < 0.2
+
+
+@functools.cache
+def _flown(react: bool):
+    flight, world, config = _hovering()
+    start = len(flight.sim.track)
+    _run_goal(flight, react)
+    seen = clearance(flight.sim.track[start:], world, airframe_half_m(config))
+    return flight, seen
+
+
+def test_a_goal_from_the_gcs_map_is_flown_round_the_obstacle() -> None:
+    flight, seen = _flown(True)
+    texts = flight.texts()
+    assert flight.gcs.guided_acks[-1:] == [mavlink.MAV_MISSION_ACCEPTED]
+    assert any("goal from GCS: flying to 45.06" in t for t in texts), texts
+    assert any("goal from GCS reached, holding" in t for t in texts), texts
+    assert _near_goal(flight, 1.0), flight.sim.truth
+    assert abs(-flight.sim.truth.down_m - GOAL_ALT_M) < 0.5
+    assert not seen.collided
+    assert seen.min_m >= MARGIN_M, (seen.min_m, texts)
+
+
+def test_the_autopilot_alone_flies_the_goal_straight_into_the_obstacle() -> None:
+    """What the simulator models of ArduPilot: the same goal, unheard by avoidd, is flown
+    in a straight line (so the test above fails without avoidd's part)."""
+    flight, seen = _flown(False)
+    assert seen.collided, seen
+    assert not any("goal from GCS" in t for t in flight.texts())
+
+
+def test_a_goal_above_the_ceiling_is_refused_and_the_vehicle_holds() -> None:
+    flight, _, config = _hovering()
+    before = flight.sim.truth
+    goal = _goal_geo(flight, *GOAL_NED)
+    flight.gcs.reposition(goal.lat_deg, goal.lon_deg, 100.0)  # QGC's "Go to location"
+    flight.harness.run_for(10.0)
+    assert flight.gcs.last_ack.get(mavlink.MAV_CMD_DO_REPOSITION) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    refused = [t for t in flight.texts() if "goal from GCS" in t]
+    ceiling = config.planning.max_altitude_m
+    assert len(refused) == 1 and "refused" in refused[0] and f"{ceiling:g} m ceiling" in \
+        refused[0], refused
+    after = flight.sim.truth
+    moved = np.linalg.norm(np.subtract((after.north_m, after.east_m, after.down_m),
+                                       (before.north_m, before.east_m, before.down_m)))
+    assert moved < 1.5, moved
