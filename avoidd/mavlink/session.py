@@ -9,7 +9,8 @@ Who is listened to: only the adopted autopilot's (system, component) changes sta
 attitude, mode, ACKs, mission items). Of a ground station's messages (a configured GCS system
 id, or another component of the autopilot's system) only the parameter protocol addressed to
 our component is taken, as `ParamRequest` events for the companion to answer (avoidd's own
-parameters, avoidd.tuning); the rest is heard and ignored. A message from any other system
+parameters, avoidd.tuning), and guided goals to the autopilot, as `GuidedTarget` events
+(avoidd.mission.gcs_goal); the rest is heard and ignored. A message from any other system
 is dropped and counted in `dropped_foreign`. With signing, every frame sent is signed, and a
 frame received without a valid signature is dropped by the codec and counted in
 `dropped_unsigned`.
@@ -126,6 +127,8 @@ class CommandDone:
 Event = (LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
          | ParamRequest | GuidedTarget)
 _AMSL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_GOAL_MESSAGES = {"MISSION_ITEM", "MISSION_ITEM_INT", "COMMAND_INT",
+                  "SET_POSITION_TARGET_GLOBAL_INT"}
 _RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _PARAM_REQUESTS = {"PARAM_REQUEST_LIST": "list", "PARAM_REQUEST_READ": "read",
@@ -245,7 +248,13 @@ class CompanionSession:
         return True
 
     def _from_other(self, msg: MAVLinkMessage, kind: str) -> None:
-        """A ground station's parameter requests to us become ParamRequest events."""
+        """A ground station's parameter requests to us become ParamRequest events, and its
+        guided goals to the autopilot (heard behind a router) GuidedTarget events."""
+        if kind in _GOAL_MESSAGES:
+            point = self._gcs_goal(msg, kind)
+            if point is not None and self.link_up:
+                self.events.append(GuidedTarget(point))
+            return
         request = _PARAM_REQUESTS.get(kind)
         if request is None or not self.link_up or msg.target_system != self.codec.system_id:
             return
@@ -355,21 +364,52 @@ class CompanionSession:
         else:
             self.timesync.on_reply(msg.tc1, msg.ts1, now)
 
+    def _gcs_goal(self, msg: MAVLinkMessage, kind: str) -> GeoPoint | None:
+        """Where a GCS's guided goal to the autopilot goes, as ArduPilot Copter would take
+        it in GUIDED: a MISSION_ITEM(_INT) NAV_WAYPOINT with current=2, a COMMAND_INT
+        MAV_CMD_DO_REPOSITION, a SET_POSITION_TARGET_GLOBAL_INT with a position."""
+        assert self.autopilot is not None
+        if msg.target_system != self.autopilot[0] or \
+                msg.target_component not in (0, self.autopilot[1]):
+            return None
+        if kind.startswith("MISSION_ITEM"):
+            if msg.current != 2 or msg.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+                return None
+            scale = 1e7 if kind == "MISSION_ITEM_INT" else 1.0
+            return self._global_point(msg.frame, msg.x / scale, msg.y / scale, msg.z)
+        if kind == "COMMAND_INT":
+            if msg.command != mavlink.MAV_CMD_DO_REPOSITION:
+                return None
+            return self._global_point(msg.frame, msg.x / 1e7, msg.y / 1e7, msg.z)
+        if msg.type_mask & 0b111:
+            return None
+        return self._global_point(msg.coordinate_frame, msg.lat_int / 1e7, msg.lon_int / 1e7,
+                                  msg.alt)
+
+    def _global_point(self, frame: int, lat: float, lon: float, alt: float
+                      ) -> GeoPoint | None:
+        """An AMSL point from a global frame (AMSL or relative to home), or None: another
+        frame, no home yet, or not finite."""
+        alt = float(alt)
+        if frame in _RELATIVE_FRAMES:
+            if self.state.home is None:
+                return None
+            alt += self.state.home.value.geo.alt_m
+        elif frame not in _AMSL_FRAMES:
+            return None
+        if not (math.isfinite(alt) and -90 <= lat <= 90 and -180 <= lon <= 180):
+            return None
+        return GeoPoint(lat, lon, alt)
+
     def _on_guided_target(self, msg: MAVLinkMessage) -> None:
         """Only a position in an AMSL frame (ArduPilot reports MAV_FRAME_GLOBAL) or relative
         to home is taken; a target without a position, or not finite, is no goal."""
         if msg.type_mask & 0b111:
             return
-        lat, lon, alt = msg.lat_int / 1e7, msg.lon_int / 1e7, float(msg.alt)
-        if msg.coordinate_frame in _RELATIVE_FRAMES:
-            if self.state.home is None:
-                return
-            alt += self.state.home.value.geo.alt_m
-        elif msg.coordinate_frame not in _AMSL_FRAMES:
-            return
-        if not (math.isfinite(alt) and -90 <= lat <= 90 and -180 <= lon <= 180):
-            return
-        self.events.append(GuidedTarget(GeoPoint(lat, lon, alt)))
+        point = self._global_point(msg.coordinate_frame, msg.lat_int / 1e7, msg.lon_int / 1e7,
+                                   msg.alt)
+        if point is not None:
+            self.events.append(GuidedTarget(point))
 
     def _on_mission_current(self, total: int, now: float) -> None:
         # ArduPilot leaves mission_id at 0, so a changed item count is our cheap change signal.

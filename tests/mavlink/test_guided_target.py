@@ -57,3 +57,41 @@ def test_the_target_is_requested_as_a_stream() -> None:
                 session.receive(ap.encode(ap.mav.command_ack_encode(
                     msg.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 1, 196)), step * 0.01)
     assert mavlink.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT in asked
+
+
+def _home(session: CompanionSession, ap: Codec) -> None:
+    session.receive(ap.encode(ap.mav.home_position_encode(
+        450628000, 76590000, 240000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)), 0.5)
+
+
+def test_a_gcs_goal_heard_behind_a_router_is_an_event() -> None:
+    """MAVProxy's `guided` (MISSION_ITEM_INT current=2), QGC's DO_REPOSITION and a
+    SET_POSITION_TARGET_GLOBAL_INT, from GCS system 255 to the autopilot."""
+    session, ap = _linked()
+    _home(session, ap)
+    gcs = Codec(255, 190)
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    session.receive(gcs.encode(gcs.mav.mission_item_int_encode(
+        1, 1, 0, rel, mavlink.MAV_CMD_NAV_WAYPOINT, 2, 0, 0, 0, 0, 0, 450629000, 76590000,
+        10.0)), 1.0)
+    session.receive(gcs.encode(gcs.mav.command_int_encode(
+        1, 1, rel, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, math.nan, 450630000,
+        76590000, 12.0)), 1.0)
+    session.receive(gcs.encode(gcs.mav.set_position_target_global_int_encode(
+        0, 1, 1, mavlink.MAV_FRAME_GLOBAL_INT, 0xFF8, 450631000, 76590000, 260.0,
+        0, 0, 0, 0, 0, 0, 0, 0)), 1.0)
+    points = [e.point for e in session.pop_events() if isinstance(e, GuidedTarget)]
+    assert [round(p.lat_deg, 4) for p in points] == [45.0629, 45.063, 45.0631]
+    assert [p.alt_m for p in points] == pytest.approx([250.0, 252.0, 260.0])
+
+
+def test_a_mission_upload_or_another_vehicles_goal_is_no_goal() -> None:
+    session, ap = _linked()
+    _home(session, ap)
+    gcs = Codec(255, 190)
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    for current, target in ((0, 1), (1, 1), (2, 9)):  # mission items; another system's goal
+        session.receive(gcs.encode(gcs.mav.mission_item_int_encode(
+            target, 1, 0, rel, mavlink.MAV_CMD_NAV_WAYPOINT, current, 0, 0, 0, 0, 0,
+            450629000, 76590000, 10.0)), 1.0)
+    assert not [e for e in session.pop_events() if isinstance(e, GuidedTarget)]
