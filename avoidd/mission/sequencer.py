@@ -153,7 +153,8 @@ class MissionSequencer:
             self._home_ned = home
             self._update_fence()
         why = check_goal(goal, pos.ned, self._bounds())
-        interrupted = self.phase == Phase.ACTIVE
+        interrupted = self.phase in (Phase.ACTIVE, Phase.PAUSED) and \
+            self.index < len(self.steps)
         self._drop_leg()
         self._resume_pending, self._flap_told = None, False
         self.flight.send(Setpoint(pos.ned), now)  # stop its straight flight at once
@@ -165,7 +166,7 @@ class MissionSequencer:
         self.port.statustext(f"goal from GCS: flying to {where}")
         if interrupted:
             self.port.statustext(f"mission paused at item {self._current_seq()}: select "
-                                 "GUIDED again to resume", WARNING)
+                                 "GUIDED again to resume it", WARNING)
 
     def _fly_goal(self, state: VehicleState, now: float, dt: float) -> None:
         if state.mode != CopterMode.GUIDED:

@@ -13,8 +13,10 @@ import numpy as np
 from avoidd.config import default_config
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
+from avoidd.mavlink.copter import CopterMode
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import clearance
+from avoidd.sim.crafted import home_item, item_at, takeoff_item
 from avoidd.sim.in_memory import make_flight
 from avoidd.sim.scenario import Scenario, load_scenario, scenario_config, scenario_options
 
@@ -108,3 +110,33 @@ def test_a_goal_above_the_ceiling_is_refused_and_the_vehicle_holds() -> None:
     moved = np.linalg.norm(np.subtract((after.north_m, after.east_m, after.down_m),
                                        (before.north_m, before.east_m, before.down_m)))
     assert moved < 1.5, moved
+
+
+def test_a_goal_during_a_mission_interrupts_it_and_guided_again_resumes_it() -> None:
+    """Blind (straight-line planner): the pilot pauses the mission (LOITER), picks a goal
+    ("Fly To Here" selects GUIDED and sends it), the vehicle flies there and holds; LOITER
+    and GUIDED again resume the mission at the item it had reached."""
+    flight = make_flight()
+    flight.upload([home_item(), takeoff_item(1, 5.0), item_at(2, 40.0, 0.0, 5.0)])
+    flight.start()
+    h, gcs = flight.harness, flight.gcs
+    assert h.run_until(lambda: flight.sim.truth.north_m > 10.0, 60), flight.texts()
+    gcs.set_mode(CopterMode.LOITER, h.now)
+    assert h.run_until(lambda: any("paused by pilot" in t for t in flight.texts()), 5)
+    h.run_for(2.0)
+    goal = ned_to_geo(flight.sim.options.home, 10.0, 20.0, 0.0)
+    gcs.set_mode(CopterMode.GUIDED, h.now)
+    gcs.fly_to_here(goal.lat_deg, goal.lon_deg, 8.0)
+    assert h.run_until(lambda: any("goal from GCS reached" in t for t in flight.texts()),
+                       60), flight.texts()
+    s = flight.sim.truth
+    assert math.dist((s.north_m, s.east_m, -s.down_m), (10.0, 20.0, 8.0)) < 1.0
+    assert not any("mission resumed" in t for t in flight.texts())
+    assert any("mission paused at item 2: select GUIDED again to resume it" in t
+               for t in flight.texts()), flight.texts()
+    gcs.set_mode(CopterMode.LOITER, h.now)
+    h.run_for(1.0)
+    gcs.set_mode(CopterMode.GUIDED, h.now)
+    assert h.run_until(lambda: any("item 2 reached" in t for t in flight.texts()), 60), \
+        flight.texts()
+    assert any("mission resumed at item 2" in t for t in flight.texts())
