@@ -1,0 +1,74 @@
+"""MAVProxy's `guided LAT LON ALT` against `avoidd sim` and `avoidd run` over loopback UDP,
+as three processes: the simulated autopilot takes the MISSION_ITEM_INT (current=2) as
+ArduPilot does, and avoidd learns the goal, from the autopilot's POSITION_TARGET_GLOBAL_INT
+or from MAVProxy's item itself (addressed to component 0, the autopilot forwards it), and
+says it flies it, then that it reached it. The daemon flies blind here (no camera, the straight-line planner): what is
+tested is the goal's way from the GCS to the daemon, not the avoidance (tests/flight)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from test_e2e_udp import BIN, MAVPROXY, ROOT, StatusListener
+
+from avoidd.geo import ned_to_geo
+from avoidd.sim.options import SimOptions
+from avoidd.sim.ports import free_port
+from avoidd.sim.processes import Process
+
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed"),
+]
+
+
+def _wait_text(status: StatusListener, text: str, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while text not in "".join(status.texts):
+        assert time.monotonic() < end, f"GCS never got {text!r}; got {status.texts}"
+        time.sleep(0.05)
+
+
+def test_mavproxy_guided_goal_is_flown_by_avoidd(tmp_path):
+    daemon_port, gcs_port = free_port(), free_port()
+    config = tmp_path / "config.yaml"
+    config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
+                      "camera:\n  source: none\n"
+                      "planning:\n  planner: straight_line\n"
+                      "recording:\n  flight_logs: false\n")
+    goal = ned_to_geo(SimOptions().home, 15.0, 5.0, 0.0)
+    status = StatusListener()
+    procs: list[Process] = []
+    try:
+        procs.append(Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
+                                            "--udp-out", f"127.0.0.1:{daemon_port}",
+                                            "--udp-out", f"127.0.0.1:{gcs_port}",
+                                            "--ekf-ready-s", "2"], cwd=ROOT))
+        procs.append(Process("avoidd run", [str(BIN / "avoidd"), "run", "--config",
+                                            str(config)], cwd=ROOT))
+        gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
+                                   f"--out=udpout:127.0.0.1:{status.port}",
+                                   "--no-state", "--nowait"], stdin=True, cwd=tmp_path)
+        procs.append(gcs)
+        gcs.wait_for("online system 1", 30)
+        _wait_text(status, "avoidd: healthy again", 60)
+        gcs.send("mode guided")
+        gcs.wait_for("GUIDED", 10)
+        end = time.monotonic() + 30
+        while True:  # arming waits for the EKF, as on ArduPilot
+            start = len(gcs.lines)
+            gcs.send("arm throttle")
+            time.sleep(1.0)
+            if any("ARMED" in line for line in gcs.lines[start:]):
+                break
+            assert time.monotonic() < end, gcs.lines[-20:]
+        gcs.send("takeoff 4")
+        time.sleep(6.0)
+        gcs.send(f"guided {goal.lat_deg:.7f} {goal.lon_deg:.7f} 4")
+        _wait_text(status, "avoidd: goal from GCS: flying to", 15)
+        _wait_text(status, "avoidd: goal from GCS reached, holding", 60)
+    finally:
+        for p in reversed(procs):
+            p.stop()
+        status.close()
