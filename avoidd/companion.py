@@ -234,7 +234,10 @@ class Companion:
             elif isinstance(event, ParamRequest):
                 self._on_param_request(event, now)
             elif isinstance(event, GuidedTarget):
-                self.sequencer.on_guided_target(event.point, self.session.state, now)
+                # Not while a daemon started in flight waits for GUIDED again (_first_look):
+                # it takes over no flight it did not see begin, a GCS's goal included.
+                if self._reselect is False:
+                    self.sequencer.on_guided_target(event.point, self.session.state, now)
             elif isinstance(event, CommandDone):
                 if not event.outcome.ok:
                     log.warning("command failed: %s", event.outcome.describe())
