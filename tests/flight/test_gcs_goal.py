@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from avoidd.companion import Companion
 from avoidd.config import default_config
 from avoidd.geo import ned_to_geo
 from avoidd.mavlink.codec import mavlink
@@ -17,7 +18,7 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import clearance
 from avoidd.sim.crafted import home_item, item_at, takeoff_item
-from avoidd.sim.in_memory import make_flight
+from avoidd.sim.in_memory import blind_config, make_flight
 from avoidd.sim.scenario import Scenario, load_scenario, scenario_config, scenario_options
 
 MARGIN_M = default_config().planning.margin_m
@@ -140,3 +141,23 @@ def test_a_goal_during_a_mission_interrupts_it_and_guided_again_resumes_it() -> 
     assert h.run_until(lambda: any("item 2 reached" in t for t in flight.texts()), 60), \
         flight.texts()
     assert any("mission resumed at item 2" in t for t in flight.texts())
+
+
+def test_a_daemon_started_in_flight_takes_no_goal_until_guided_is_selected_again() -> None:
+    """Blind: systemd restarts the daemon under the hovering vehicle; a goal from the GCS
+    is the autopilot's alone (straight) until the pilot selects GUIDED again."""
+    flight = make_flight()
+    flight.upload([home_item(), takeoff_item(1, 5.0)])
+    flight.start()
+    h, gcs = flight.harness, flight.gcs
+    assert h.run_until(lambda: any("mission finished" in t for t in flight.texts()), 60)
+    h.detach(flight.companion)
+    again = Companion(blind_config(), h.now)
+    h.attach(again)
+    h.run_for(3.0)
+    sent = len(flight.sim.setpoints_received)
+    goal = ned_to_geo(flight.sim.options.home, 10.0, 0.0, 0.0)
+    gcs.fly_to_here(goal.lat_deg, goal.lon_deg, 5.0)
+    h.run_for(3.0)
+    assert len(flight.sim.setpoints_received) == sent, "it took over by itself"
+    assert not any("goal from GCS" in t for t in flight.texts())
