@@ -2,8 +2,9 @@
 as three processes: the simulated autopilot takes the MISSION_ITEM_INT (current=2) as
 ArduPilot does, and avoidd learns the goal, from the autopilot's POSITION_TARGET_GLOBAL_INT
 or from MAVProxy's item itself (addressed to component 0, the autopilot forwards it), and
-says it flies it, then that it reached it. The daemon flies blind here (no camera, the straight-line planner): what is
-tested is the goal's way from the GCS to the daemon, not the avoidance (tests/flight)."""
+says it flies it, then that it reached it. The daemon flies blind here (no camera, the
+straight-line planner): what is tested is the goal's way from the GCS to the daemon, not the
+avoidance (tests/flight)."""
 
 from __future__ import annotations
 

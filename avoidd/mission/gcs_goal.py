@@ -34,19 +34,26 @@ class GoalWatch:
     def __init__(self, max_accel_m_s2: float) -> None:
         self._accel = max(max_accel_m_s2, 0.1)
         self._own: deque[tuple[float, NED]] = deque()
+        # The last position alone sent, however long ago, while no other target followed:
+        # the autopilot reports it for as long as it holds it.
+        self._held: NED | None = None
         self._last: NED | None = None  # the last goal taken: reported again, it is not new
 
     def sent(self, sp: Setpoint, now: float) -> None:
         """A setpoint avoidd sent: a position alone is one ArduPilot will report."""
         if sp.position_ned is not None and sp.velocity_ned is None:
             self._own.append((now, sp.position_ned))
+            self._held = sp.position_ned
+        else:
+            self._held = None
 
     def reported(self, target: NED, here: NED, velocity: NED, now: float) -> NED | None:
         """The target the autopilot reports, the vehicle's position and velocity: the
         target when it is a new goal from the GCS, else None."""
         while self._own and now - self._own[0][0] > OWN_MEMORY_S:
             self._own.popleft()
-        if any(math.dist(target, own) <= SAME_M for _, own in self._own):
+        if any(math.dist(target, own) <= SAME_M for _, own in self._own) or \
+                (self._held is not None and math.dist(target, self._held) <= SAME_M):
             return None
         if self._last is not None and math.dist(target, self._last) <= SAME_M:
             return None
@@ -58,7 +65,7 @@ class GoalWatch:
 
     def forget(self) -> None:
         """The vehicle landed or disarmed: the same goal sent again is a new one."""
-        self._last = None
+        self._last = self._held = None
         self._own.clear()
 
 

@@ -161,3 +161,18 @@ def test_a_daemon_started_in_flight_takes_no_goal_until_guided_is_selected_again
     h.run_for(3.0)
     assert len(flight.sim.setpoints_received) == sent, "it took over by itself"
     assert not any("goal from GCS" in t for t in flight.texts())
+
+
+def test_the_thesis_modes_own_position_targets_are_never_taken_for_goals() -> None:
+    """The thesis method sends positions alone, which ArduPilot reports back: a mission
+    flown so is not interrupted by its own targets."""
+    config = scenario_config("thesis")
+    flight = make_flight(config=config)
+    flight.upload([home_item(), takeoff_item(1, 5.0), item_at(2, 30.0, 0.0, 5.0),
+                   item_at(3, 30.0, 20.0, 5.0), item_at(4, 30.0, 20.0, 0.0,
+                                                        mavlink.MAV_CMD_NAV_LAND)])
+    flight.start()
+    flight.fly_to_end(120)
+    texts = flight.texts()
+    assert any("item 3 reached" in t for t in texts), texts
+    assert not any("goal from GCS" in t for t in texts), texts

@@ -20,12 +20,14 @@ def test_a_target_nobody_on_board_set_is_a_goal_once() -> None:
     assert watch.reported((40.0, 5.0, -5.0), HERE, STILL, 2.0) == (40.0, 5.0, -5.0)
 
 
-def test_our_own_position_setpoints_are_not_goals_until_forgotten() -> None:
+def test_our_own_position_setpoints_are_not_goals_while_they_may_be_reported() -> None:
     watch = GoalWatch(2.0)
     ours = (10.0, 0.0, -5.0)
     watch.sent(Setpoint(ours, None), 0.0)  # a position alone: ArduPilot reports it
     assert watch.reported((10.2, 0.1, -5.0), HERE, STILL, 1.0) is None
-    assert watch.reported(ours, HERE, STILL, 10.0) == ours  # long after: someone else's
+    assert watch.reported(ours, HERE, STILL, 10.0) is None  # still the one it holds
+    watch.sent(Setpoint(ours), 11.0)  # a target with a velocity replaces it
+    assert watch.reported(ours, HERE, STILL, 20.0) == ours  # long after: someone else's
 
 
 def test_a_position_with_velocity_is_never_reported_so_not_remembered() -> None:
