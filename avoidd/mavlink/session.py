@@ -127,7 +127,7 @@ class CommandDone:
 Event = (LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
          | ParamRequest | GuidedTarget)
 _AMSL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
-_GOAL_MESSAGES = {"MISSION_ITEM", "MISSION_ITEM_INT", "COMMAND_INT",
+_GOAL_MESSAGES = {"MISSION_ITEM", "MISSION_ITEM_INT", "COMMAND_INT", "COMMAND_LONG",
                   "SET_POSITION_TARGET_GLOBAL_INT"}
 _RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
@@ -367,7 +367,8 @@ class CompanionSession:
     def _gcs_goal(self, msg: MAVLinkMessage, kind: str) -> GeoPoint | None:
         """Where a GCS's guided goal to the autopilot goes, as ArduPilot Copter would take
         it in GUIDED: a MISSION_ITEM(_INT) NAV_WAYPOINT with current=2, a COMMAND_INT
-        MAV_CMD_DO_REPOSITION, a SET_POSITION_TARGET_GLOBAL_INT with a position."""
+        MAV_CMD_DO_REPOSITION (or a COMMAND_LONG one), a SET_POSITION_TARGET_GLOBAL_INT
+        with a position."""
         assert self.autopilot is not None
         if msg.target_system != self.autopilot[0] or \
                 msg.target_component not in (0, self.autopilot[1]):
@@ -381,6 +382,11 @@ class CompanionSession:
             if msg.command != mavlink.MAV_CMD_DO_REPOSITION:
                 return None
             return self._global_point(msg.frame, msg.x / 1e7, msg.y / 1e7, msg.z)
+        if kind == "COMMAND_LONG":  # taken as a COMMAND_INT relative to home by ArduPilot
+            if msg.command != mavlink.MAV_CMD_DO_REPOSITION:
+                return None
+            return self._global_point(mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, msg.param5,
+                                      msg.param6, msg.param7)
         if msg.type_mask & 0b111:
             return None
         return self._global_point(msg.coordinate_frame, msg.lat_int / 1e7, msg.lon_int / 1e7,

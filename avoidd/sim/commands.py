@@ -138,20 +138,20 @@ class CommandHandler:
     def _reposition(self, cmd: Command, streams: StreamSchedule, reply: Reply,
                     now: float) -> int:
         """MAV_CMD_DO_REPOSITION, as ArduPilot Copter's handle_command_int_do_reposition:
-        COMMAND_INT only; outside GUIDED denied (the CHANGE_MODE flag is not modelled); a
-        bad position denied; a destination GUIDED cannot take failed."""
-        if not cmd.is_int:
-            return UNSUPPORTED
+        outside GUIDED denied (the CHANGE_MODE flag is not modelled); a bad position denied;
+        a destination GUIDED cannot take failed. A COMMAND_LONG is taken as a COMMAND_INT
+        (GCS_MAVLINK::try_command_long_as_command_int), its altitude relative to home."""
         if self.ap.mode != CopterMode.GUIDED:
             return DENIED
         lat, lon = cmd.latlon_deg()
         alt = cmd.params[6]
         if not (math.isfinite(alt) and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             return DENIED
-        if cmd.frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        frame = cmd.frame if cmd.is_int else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        if frame in (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                          mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
             alt += self.ap.home.alt_m
-        elif cmd.frame not in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT):
+        elif frame not in (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT):
             return DENIED
         ok = self.ap.guided_destination(GeoPoint(lat, lon, alt), now)
         return ACCEPTED if ok else FAILED

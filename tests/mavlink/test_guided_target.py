@@ -65,8 +65,8 @@ def _home(session: CompanionSession, ap: Codec) -> None:
 
 
 def test_a_gcs_goal_heard_behind_a_router_is_an_event() -> None:
-    """MAVProxy's `guided` (MISSION_ITEM_INT current=2), QGC's DO_REPOSITION and a
-    SET_POSITION_TARGET_GLOBAL_INT, from GCS system 255 to the autopilot."""
+    """MAVProxy's `guided` (MISSION_ITEM_INT current=2), QGC's DO_REPOSITION (COMMAND_INT,
+    and COMMAND_LONG) and a SET_POSITION_TARGET_GLOBAL_INT, from GCS 255 to the autopilot."""
     session, ap = _linked()
     _home(session, ap)
     gcs = Codec(255, 190)
@@ -80,9 +80,11 @@ def test_a_gcs_goal_heard_behind_a_router_is_an_event() -> None:
     session.receive(gcs.encode(gcs.mav.set_position_target_global_int_encode(
         0, 1, 1, mavlink.MAV_FRAME_GLOBAL_INT, 0xFF8, 450631000, 76590000, 260.0,
         0, 0, 0, 0, 0, 0, 0, 0)), 1.0)
+    session.receive(gcs.encode(gcs.mav.command_long_encode(  # taken as COMMAND_INT, relative
+        1, 1, mavlink.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, 45.0632, 7.659, 5.0)), 1.0)
     points = [e.point for e in session.pop_events() if isinstance(e, GuidedTarget)]
-    assert [round(p.lat_deg, 4) for p in points] == [45.0629, 45.063, 45.0631]
-    assert [p.alt_m for p in points] == pytest.approx([250.0, 252.0, 260.0])
+    assert [round(p.lat_deg, 4) for p in points] == [45.0629, 45.063, 45.0631, 45.0632]
+    assert [p.alt_m for p in points] == pytest.approx([250.0, 252.0, 260.0, 245.0])
 
 
 def test_a_mission_upload_or_another_vehicles_goal_is_no_goal() -> None:

@@ -67,10 +67,13 @@ def test_a_reposition_in_guided_is_taken_and_outside_guided_denied() -> None:
     world, gcs = _flying()
     assert _reposition(gcs, world, 0.0, 20.0, 10.0) == mavlink.MAV_RESULT_ACCEPTED
     assert world.run_until(lambda: abs(world.vehicle.truth.east_m - 20.0) < 0.2, 30.0)
+    goal = _geo(world, 0.0, 0.0)  # as COMMAND_LONG (float degrees), taken as COMMAND_INT
+    assert gcs.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, goal.lat_deg,
+                       goal.lon_deg, 12.0) == mavlink.MAV_RESULT_ACCEPTED
+    assert world.run_until(lambda: abs(world.vehicle.truth.east_m) < 0.3 and
+                           abs(world.vehicle.truth.down_m + 12.0) < 0.2, 30.0)
     assert gcs.set_mode(CopterMode.LOITER) == mavlink.MAV_RESULT_ACCEPTED
     assert _reposition(gcs, world, 0.0, 40.0, 10.0) == mavlink.MAV_RESULT_DENIED
-    assert gcs.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 0, 0, 0, 45.0, 7.0, 10.0) == \
-        mavlink.MAV_RESULT_UNSUPPORTED  # COMMAND_LONG: ArduPilot takes it as COMMAND_INT
 
 
 def test_only_a_position_alone_is_reported() -> None:
