@@ -137,9 +137,9 @@ class LegFlight:
 
     def fly_to(self, goal: NED, state: VehicleState, now: float, dt: float, hold_s: float,
                seq: int) -> bool:
-        """Stream setpoints toward `goal` (mission item `seq`) along the planned path; True
-        once reached and held for `hold_s`. Without a path the vehicle holds: it never
-        flies where no plan says the space is free."""
+        """Stream setpoints toward `goal` (mission item `seq`, 0 for a goal from the GCS map)
+        along the planned path; True once reached and held for `hold_s`. Without a path the
+        vehicle holds: it never flies where no plan says the space is free."""
         here = state.position.value.ned  # type: ignore[union-attr]
         leg = self._leg
         if leg is None or leg.goal != goal:
@@ -340,7 +340,9 @@ class LegFlight:
         leg.follower = None
         self.planning.cancel()
         self._hold(here, now)
-        self.port.statustext(f"{NO_WAY_FOUND} {seq}: holding", WARNING)
+        # Item 0 is home, never a leg: seq 0 is a goal from the GCS map (gcs_goal).
+        where = f"{NO_WAY_FOUND} {seq}" if seq > 0 else "no way found to the goal from GCS"
+        self.port.statustext(f"{where}: holding", WARNING)
 
     def _hold(self, here: NED, now: float, face: NED | None = None) -> None:
         """Hold where the vehicle is when the hold begins (its last target may lie toward
