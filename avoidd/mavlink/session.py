@@ -9,7 +9,8 @@ Who is listened to: only the adopted autopilot's (system, component) changes sta
 attitude, mode, ACKs, mission items). Of a ground station's messages (a configured GCS system
 id, or another component of the autopilot's system) only the parameter protocol addressed to
 our component is taken, as `ParamRequest` events for the companion to answer (avoidd's own
-parameters, avoidd.tuning); the rest is heard and ignored. A message from any other system
+parameters, avoidd.tuning), and guided goals to the autopilot, as `GuidedTarget` events
+(avoidd.mission.gcs_goal); the rest is heard and ignored. A message from any other system
 is dropped and counted in `dropped_foreign`. With signing, every frame sent is signed, and a
 frame received without a valid signature is dropped by the codec and counted in
 `dropped_unsigned`.
@@ -23,6 +24,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from avoidd.geo import GeoPoint
 from avoidd.mavlink.codec import Codec, MAVLinkMessage, mavlink
 from avoidd.mavlink.commands import CommandOutcome, CommandTracker
 from avoidd.mavlink.fence import FENCE_PARAMS
@@ -50,6 +52,9 @@ _SLOW_STREAMS_HZ = {
     "HOME_POSITION": 1.0,
     "GPS_GLOBAL_ORIGIN": 0.5,
     "MISSION_CURRENT": 1.0,
+    # The autopilot's guided target: how a goal set from the GCS map reaches us on a link
+    # that carries no GCS traffic (avoidd.mission.gcs_goal).
+    "POSITION_TARGET_GLOBAL_INT": 4.0,
 }
 # Autopilot parameters whose values the daemon checks (the companion judges them): asked for
 # once the link is up, again every _PARAM_RETRY_S until answered, at most _PARAM_TRIES times.
@@ -95,6 +100,15 @@ class ParamRequest:
 
 
 @dataclass(frozen=True)
+class GuidedTarget:
+    """The autopilot's POSITION_TARGET_GLOBAL_INT: where its GUIDED mode is flying to (AMSL).
+    ArduPilot Copter sends it only for a position target (ModeGuided::get_wp), so a target
+    set with a velocity, as avoidd's own legs are, is never reported."""
+
+    point: GeoPoint
+
+
+@dataclass(frozen=True)
 class MissionLoaded:
     items: tuple[MissionItem, ...]
     changed: bool
@@ -111,7 +125,12 @@ class CommandDone:
 
 
 Event = (LinkUp | LinkLost | MissionLoaded | MissionDownloadFailed | CommandDone | ParamValue
-         | ParamRequest)
+         | ParamRequest | GuidedTarget)
+_AMSL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_GOAL_MESSAGES = {"MISSION_ITEM", "MISSION_ITEM_INT", "COMMAND_INT", "COMMAND_LONG",
+                  "SET_POSITION_TARGET_GLOBAL_INT"}
+_RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _PARAM_REQUESTS = {"PARAM_REQUEST_LIST": "list", "PARAM_REQUEST_READ": "read",
                    "PARAM_SET": "set"}
 
@@ -229,7 +248,13 @@ class CompanionSession:
         return True
 
     def _from_other(self, msg: MAVLinkMessage, kind: str) -> None:
-        """A ground station's parameter requests to us become ParamRequest events."""
+        """A ground station's parameter requests to us become ParamRequest events, and its
+        guided goals to the autopilot (heard behind a router) GuidedTarget events."""
+        if kind in _GOAL_MESSAGES:
+            point = self._gcs_goal(msg, kind)
+            if point is not None and self.link_up:
+                self.events.append(GuidedTarget(point))
+            return
         request = _PARAM_REQUESTS.get(kind)
         if request is None or not self.link_up or msg.target_system != self.codec.system_id:
             return
@@ -275,6 +300,8 @@ class CompanionSession:
                 self.events.append(ParamValue(name, float(msg.param_value)))
         elif kind == "MISSION_CURRENT":
             self._on_mission_current(msg.total, now)
+        elif kind == "POSITION_TARGET_GLOBAL_INT":
+            self._on_guided_target(msg)
         elif kind.startswith("MISSION_") and self._download is not None:
             target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
             if target in ((0, 0), (self.codec.system_id, self.codec.component_id)):
@@ -336,6 +363,59 @@ class CompanionSession:
             self.send(self.codec.mav.timesync_encode(int(now * 1e9), msg.ts1))
         else:
             self.timesync.on_reply(msg.tc1, msg.ts1, now)
+
+    def _gcs_goal(self, msg: MAVLinkMessage, kind: str) -> GeoPoint | None:
+        """Where a GCS's guided goal to the autopilot goes, as ArduPilot Copter would take
+        it in GUIDED: a MISSION_ITEM(_INT) NAV_WAYPOINT with current=2, a COMMAND_INT
+        MAV_CMD_DO_REPOSITION (or a COMMAND_LONG one), a SET_POSITION_TARGET_GLOBAL_INT
+        with a position."""
+        assert self.autopilot is not None
+        if msg.target_system != self.autopilot[0] or \
+                msg.target_component not in (0, self.autopilot[1]):
+            return None
+        if kind.startswith("MISSION_ITEM"):
+            if msg.current != 2 or msg.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+                return None
+            scale = 1e7 if kind == "MISSION_ITEM_INT" else 1.0
+            return self._global_point(msg.frame, msg.x / scale, msg.y / scale, msg.z)
+        if kind == "COMMAND_INT":
+            if msg.command != mavlink.MAV_CMD_DO_REPOSITION:
+                return None
+            return self._global_point(msg.frame, msg.x / 1e7, msg.y / 1e7, msg.z)
+        if kind == "COMMAND_LONG":  # taken as a COMMAND_INT relative to home by ArduPilot
+            if msg.command != mavlink.MAV_CMD_DO_REPOSITION:
+                return None
+            return self._global_point(mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, msg.param5,
+                                      msg.param6, msg.param7)
+        if msg.type_mask & 0b111:
+            return None
+        return self._global_point(msg.coordinate_frame, msg.lat_int / 1e7, msg.lon_int / 1e7,
+                                  msg.alt)
+
+    def _global_point(self, frame: int, lat: float, lon: float, alt: float
+                      ) -> GeoPoint | None:
+        """An AMSL point from a global frame (AMSL or relative to home), or None: another
+        frame, no home yet, or not finite."""
+        alt = float(alt)
+        if frame in _RELATIVE_FRAMES:
+            if self.state.home is None:
+                return None
+            alt += self.state.home.value.geo.alt_m
+        elif frame not in _AMSL_FRAMES:
+            return None
+        if not (math.isfinite(alt) and -90 <= lat <= 90 and -180 <= lon <= 180):
+            return None
+        return GeoPoint(lat, lon, alt)
+
+    def _on_guided_target(self, msg: MAVLinkMessage) -> None:
+        """Only a position in an AMSL frame (ArduPilot reports MAV_FRAME_GLOBAL) or relative
+        to home is taken; a target without a position, or not finite, is no goal."""
+        if msg.type_mask & 0b111:
+            return
+        point = self._global_point(msg.coordinate_frame, msg.lat_int / 1e7, msg.lon_int / 1e7,
+                                   msg.alt)
+        if point is not None:
+            self.events.append(GuidedTarget(point))
 
     def _on_mission_current(self, total: int, now: float) -> None:
         # ArduPilot leaves mission_id at 0, so a changed item count is our cheap change signal.
