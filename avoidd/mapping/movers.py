@@ -65,12 +65,11 @@ _GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
 _GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
 _VIEW_SPARE = 0.15  # CameraView: this fraction of the field of view and range is its edge
 _LEAVES_AT_ONCE = 4096  # free leaves tested against a blob's new cells in one array
-# A blob new or grown into space seen free less than this ago that is person-sized (standing
-# on the floor, no taller than a person or a car: _Track.is_person_sized) may be one that has
-# not moved long enough, or fast enough, to be tracked: a candidate.
+# A blob new or grown into space seen free less than this ago that is no taller than a person
+# or a car (its top below _CANDIDATE_TOP_M) may be one that has not moved long enough, or
+# fast enough, to be tracked: a candidate.
 CANDIDATE_YOUNG_S = 1.0
 _CANDIDATE_TOP_M = 2.5
-_CANDIDATE_BOTTOM_M = 0.8  # ... and its bottom below this: people and cars stand on the floor
 
 
 @dataclass(frozen=True)
@@ -146,11 +145,11 @@ class _Track:
         return _COAST_S if self.in_view else _COAST_UNSEEN_S
 
     def is_mover(self, t_s: float, res: float) -> bool:
-        """Moving the same way over `_MIN_HITS` fits, or over `_MIN_HITS_LOW` for a
-        person-sized blob (`is_person_sized`) that grew into seen-free space: someone
+        """Moving the same way over `_MIN_HITS` fits, or over `_MIN_HITS_LOW` for a blob
+        low enough to be a person (`_CANDIDATE_TOP_M`) that grew into seen-free space: one
         crossing at the edge of the view is often in it for only a second, too short for
         three fits (see is_confirmed)."""
-        hits = _MIN_HITS_LOW if self.is_person_sized(res) else _MIN_HITS
+        hits = _MIN_HITS_LOW if -self.lo[2] * res <= _CANDIDATE_TOP_M else _MIN_HITS
         return (self.hits >= hits and math.hypot(*self.velocity_m_s) >= _MIN_SPEED_M_S
                 and t_s - self.t_changed_s <= self.coast_s())
 
@@ -159,14 +158,7 @@ class _Track:
 
     def is_candidate(self, t_s: float, res: float) -> bool:
         return (t_s - self.t_changed_s < CANDIDATE_YOUNG_S and self.t_s >= t_s - SAME_TIME_S
-                and self.is_person_sized(res) and not self.is_mover(t_s, res))
-
-    def is_person_sized(self, res: float) -> bool:
-        """Standing on the floor and no taller than a person or a car: poles and walls do
-        not walk, and a beam or an overhang at flight height stands on nothing (its blob
-        grows as the camera sees more of its length, which a first fit reads as motion)."""
-        return (-self.lo[2] * res <= _CANDIDATE_TOP_M
-                and -(self.hi[2] + 1) * res <= _CANDIDATE_BOTTOM_M)
+                and -self.lo[2] * res <= _CANDIDATE_TOP_M and not self.is_mover(t_s, res))
 
 
 class MoverTracker:

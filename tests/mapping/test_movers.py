@@ -245,21 +245,3 @@ def test_the_camera_view_sees_within_its_field_of_view_and_range_only():
     assert not view.sees(np.array([4.0, 4.0]))  # 56 degrees off
     assert not view.sees(np.array([1.0, 6.9]))  # beyond the range, less its edge
     assert not view.sees(np.array([1.0, -1.0]))  # behind
-
-
-def test_a_beam_at_flight_height_is_no_candidate_and_not_acted_on_at_its_first_fit():
-    """A beam across the way stands on nothing: as the camera sees more of its length its
-    blob grows one way into space rays had crossed below and beside it, which a fit reads
-    as motion. Only what stands on the floor is acted on at its first fit."""
-    free = _free_around((0.0, -8.0), (12.0, 8.0), edge=2)
-    first_mover = {}
-    for name, (top, bottom) in (("beam", (-2.0, -1.6)), ("standing", (-2.0, 0.0))):
-        tracker = MoverTracker(RES)
-        for t in np.arange(0.0, 1.5, DT):
-            v = _box((6.0, -0.5, top), (6.3, 0.5 + 2.0 * t, bottom))  # one end comes into view
-            tracker.update(v, np.ones(len(v), int), t, *free)
-            if name == "beam":
-                assert not tracker.candidates(t), t
-            if tracker.movers and name not in first_mover:
-                first_mover[name] = t
-    assert first_mover["beam"] >= first_mover["standing"] + 2 * DT - 1e-9
