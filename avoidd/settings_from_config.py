@@ -174,8 +174,6 @@ def replan_settings(config: Config) -> ReplanSettings:
         plan_budget_s=settings.feasible_budget_s + settings.refine_budget_s,
         predict_movers=p.predict_movers,
         mover_speed_m_s=p.mover_speed_m_s,
-        camera_half_fov_rad=math.atan2(config.camera.width / 2, config.camera.fx),
-        camera_range_m=config.perception.max_depth_m,
     )
 
 

@@ -24,7 +24,7 @@ class UncollectedNews:
     def cancel(self) -> None:
         pass
 
-    def progress(self, reference, vehicle, velocity, now: float, yaw_rad=None) -> None:
+    def progress(self, reference, vehicle, velocity, now: float) -> None:
         pass
 
     def poll(self, now: float) -> list:

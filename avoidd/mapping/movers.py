@@ -8,11 +8,9 @@ ground grid and split into blobs of touching cells; a blob small enough to be a 
 vehicle is associated with the track whose predicted box is nearest (nearest pairs first,
 within a gate), and each track follows a constant-velocity model fitted by least squares to
 its box's leading edge over the last `_WINDOW_S`. A track that has moved the same way fast
-enough over a few updates is a mover, and a person-sized one after one such fit: someone
-crossing at the edge of the view is in it for about a second. The planner treats the space
-a mover sweeps over the next `horizon_s` (`swept_boxes`), grown by the track's uncertainty
-(more along its motion than across it); avoidd.planning.mover_sweeps says what the vehicle
-does about it.
+enough over a few updates is a mover. The planner treats the space a mover sweeps over the
+next `horizon_s` (`swept_boxes`), grown by the track's uncertainty (more along its motion
+than across it); avoidd.planning.mover_sweeps says what the vehicle does about it.
 
 Map deltas rather than the depth frames' foreground: the planner, which needs the
 prediction, receives maps, not frames, and a frame sees a mover only while it is in the
@@ -26,11 +24,9 @@ moves outward is the leading one; both moving outward is a blob being discovered
 moving. A fit over a window rather than update-to-update differences: at 10 maps a second
 a 0.1 m voxel quantises a difference to 1 m/s. Coasting: a mover that walks out of the
 camera's view leaves a blob that no longer changes, which says nothing about where it is,
-so a track whose box stops changing keeps its velocity (with uncertainty growing) instead
-of being read as having stopped: for `_COAST_S` where the camera looks (a mover there would
-have been seen moving), for `_COAST_UNSEEN_S` where its prediction is out of the view or
-range (a person walking on beside the camera toward the path). A person who really stopped
-is treated as walking on for that long, which errs on the safe side.
+so a track whose box stops changing keeps its velocity for `_COAST_S` (with uncertainty
+growing) instead of being read as having stopped; a person who really stopped is treated
+as walking on for that long, which errs on the safe side.
 Sans-I/O: the map's occupied leaves and its time in, movers and their swept boxes out.
 """
 
@@ -54,16 +50,13 @@ _MIN_SPEED_M_S = 0.35
 _MAX_SPEED_M_S = 6.0
 _WINDOW_S = 0.6  # the leading edge is fitted over this much of the track's past ...
 _MIN_SPAN_S = 0.2  # ... once it spans this much
-_MIN_HITS = 3  # fits of consistent motion before a track is a mover (confirmed) ...
-_MIN_HITS_LOW = 1  # ... or a low one, person-sized (see _Track.is_mover)
+_MIN_HITS = 3  # fits of consistent motion before a track is a mover
 _MAX_TURN_RAD = math.radians(60.0)
-_COAST_S = 1.0  # a mover whose box stops changing in the camera's view is predicted on this long
-_COAST_UNSEEN_S = 3.0  # ... and one predicted out of the camera's view or range this long
+_COAST_S = 1.0  # a mover whose box stops changing is predicted on for this long
 _LOST_S = 1.0  # a track neither seen nor coasting is dropped after this
 _GROW_M = 0.2  # uncertainty: the swept box grows by this ...
 _GROW_PER_S = 0.2  # ... and this much more per second ahead, across the motion
 _GROW_ALONG = 0.25  # ... and this fraction of the distance it covers, along the motion
-_VIEW_SPARE = 0.15  # CameraView: this fraction of the field of view and range is its edge
 _LEAVES_AT_ONCE = 4096  # free leaves tested against a blob's new cells in one array
 # A blob new or grown into space seen free less than this ago that is no taller than a person
 # or a car (its top below _CANDIDATE_TOP_M) may be one that has not moved long enough, or
@@ -82,32 +75,10 @@ class Mover:
     hi: np.ndarray
     velocity_m_s: np.ndarray
     t_s: float
-    confirmed: bool = True  # False: one fit of a person-sized blob (see _Track.is_mover)
 
     @property
     def speed_m_s(self) -> float:
         return float(np.hypot(*self.velocity_m_s[:2]))
-
-
-@dataclass(frozen=True)
-class CameraView:
-    """Where the camera looks at a map's time: from `at_ne` along `yaw_rad`, within
-    `half_fov_rad` either side and `range_m`, less `_VIEW_SPARE` of each (a box at the very
-    edge is seen only in part)."""
-
-    at_ne: tuple[float, float]
-    yaw_rad: float
-    half_fov_rad: float
-    range_m: float
-
-    def sees(self, point_ne: np.ndarray) -> bool:
-        rel = np.asarray(point_ne, float)[:2] - np.asarray(self.at_ne, float)
-        dist = float(np.hypot(*rel))
-        if dist > self.range_m * (1.0 - _VIEW_SPARE):
-            return False
-        bearing = math.atan2(rel[1], rel[0]) - self.yaw_rad
-        bearing = abs((bearing + math.pi) % (2 * math.pi) - math.pi)
-        return bearing <= self.half_fov_rad * (1.0 - _VIEW_SPARE)
 
 
 @dataclass(frozen=True)
@@ -133,32 +104,18 @@ class _Track:
     velocity_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
     hits: int = 0  # consistent fits, less one per inconsistent one
     cells: np.ndarray = field(default_factory=lambda: np.empty((0, 3), np.int64))
-    in_view: bool = True  # the predicted box was where the camera looks, at the last update
 
     def predicted_box_m(self, t_s: float, res: float) -> tuple[np.ndarray, np.ndarray]:
         shift = self.velocity_m_s * (t_s - self.t_changed_s)
         return self.lo[:2] * res + shift, (self.hi[:2] + 1) * res + shift
 
-    def coast_s(self) -> float:
-        """How long the box may stay unchanged before the track is read as stopped: a box
-        the camera could see that does not move has stopped, one it cannot see says nothing."""
-        return _COAST_S if self.in_view else _COAST_UNSEEN_S
-
-    def is_mover(self, t_s: float, res: float) -> bool:
-        """Moving the same way over `_MIN_HITS` fits, or over `_MIN_HITS_LOW` for a blob
-        low enough to be a person (`_CANDIDATE_TOP_M`) that grew into seen-free space: one
-        crossing at the edge of the view is often in it for only a second, too short for
-        three fits (see is_confirmed)."""
-        hits = _MIN_HITS_LOW if -self.lo[2] * res <= _CANDIDATE_TOP_M else _MIN_HITS
-        return (self.hits >= hits and math.hypot(*self.velocity_m_s) >= _MIN_SPEED_M_S
-                and t_s - self.t_changed_s <= self.coast_s())
-
-    def is_confirmed(self) -> bool:
-        return self.hits >= _MIN_HITS
+    def is_mover(self, t_s: float) -> bool:
+        return (self.hits >= _MIN_HITS and math.hypot(*self.velocity_m_s) >= _MIN_SPEED_M_S
+                and t_s - self.t_changed_s <= _COAST_S)
 
     def is_candidate(self, t_s: float, res: float) -> bool:
         return (t_s - self.t_changed_s < CANDIDATE_YOUNG_S and self.t_s >= t_s - SAME_TIME_S
-                and -self.lo[2] * res <= _CANDIDATE_TOP_M and not self.is_mover(t_s, res))
+                and -self.lo[2] * res <= _CANDIDATE_TOP_M and not self.is_mover(t_s))
 
 
 class MoverTracker:
@@ -174,27 +131,21 @@ class MoverTracker:
 
     def update(self, first: np.ndarray, size: np.ndarray, t_s: float,
                free_first: np.ndarray | None = None,
-               free_size: np.ndarray | None = None,
-               view: CameraView | None = None) -> list[Mover]:
+               free_size: np.ndarray | None = None) -> list[Mover]:
         """Track the occupied leaves of one map update (first voxel index (M, 3) and edge in
         voxels (M,), octomap's keys less its origin) at map time `t_s`; the movers now.
         With the free leaves too, a box grows only where the last update had seen free
-        space (see _FreeCells); without them every outward growth counts. With the camera's
-        `view` then, a mover predicted out of it coasts longer (`_COAST_UNSEEN_S`); without,
-        every mover is taken as in view."""
-        res = self.resolution_m
-        for track in self._tracks:
-            lo, hi = track.predicted_box_m(t_s, res)
-            track.in_view = view is None or view.sees((lo + hi) / 2)
+        space (see _FreeCells); without them every outward growth counts."""
         blobs = self._blobs(np.asarray(first, np.int64).reshape(-1, 3),
                             np.asarray(size, np.int64).reshape(-1))
         self._match(blobs, t_s)
         if free_first is not None and free_size is not None:
             self._free = _FreeCells.of(np.asarray(free_first, np.int64).reshape(-1, 3),
-                                       np.asarray(free_size, np.int64).reshape(-1), res)
+                                       np.asarray(free_size, np.int64).reshape(-1),
+                                       self.resolution_m)
         self.movers = [Mover(t.track_id, t.lo, t.hi, np.append(t.velocity_m_s, 0.0),
-                             t.t_changed_s, t.is_confirmed())
-                       for t in self._tracks if t.is_mover(t_s, res)]
+                             t.t_changed_s)
+                       for t in self._tracks if t.is_mover(t_s)]
         return self.movers
 
     def candidates(self, t_s: float) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -301,7 +252,7 @@ class MoverTracker:
                                            [(t_s, *_edges_m(lo, hi, res))], cells=cells))
                 self._next_id += 1
         self._tracks = [t for t in self._tracks
-                        if t_s - t.t_s < _LOST_S or t.is_mover(t_s, res)]
+                        if t_s - t.t_s < _LOST_S or t.is_mover(t_s)]
 
     def _follow(self, track: _Track, lo: np.ndarray, hi: np.ndarray, cells: np.ndarray,
                 t_s: float) -> None:
@@ -319,7 +270,7 @@ class MoverTracker:
             outward = False
         if not outward:
             track.lo, track.hi = lo, hi
-            if t_s - track.t_changed_s > track.coast_s():
+            if t_s - track.t_changed_s > _COAST_S:
                 track.velocity_m_s, track.hits = np.zeros(2), 0
             return
         track.lo, track.hi, track.t_changed_s = lo, hi, t_s

@@ -170,8 +170,7 @@ class LegFlight:
         velocity = state.position.value.velocity  # type: ignore[union-attr]
         sp = leg.follower.step(here, dt, velocity)
         self.send(sp, now, from_path=True, here=here, speed_m_s=speed)
-        yaw = state.attitude.value.yaw_rad if state.attitude else None
-        self.planning.progress(sp.position_ned, here, velocity, now, yaw)
+        self.planning.progress(sp.position_ned, here, velocity, now)
         if leg.reached_s is None:
             if leg.final and leg.follower.done and \
                     math.dist(here, leg.follower.path.goal) <= self.settings.acceptance_radius_m:

@@ -153,9 +153,8 @@ class PlannerProcess:
     def cancel(self) -> None:
         self._send("cancel")
 
-    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float,
-                 yaw_rad: float | None = None) -> None:
-        self._send("progress", reference, vehicle, velocity, now, yaw_rad)
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
+        self._send("progress", reference, vehicle, velocity, now)
 
     def ready(self, now: float) -> bool:
         return not self._outbox.empty()

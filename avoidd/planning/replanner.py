@@ -20,7 +20,7 @@ import numpy as np
 
 from avoidd.cadence import Cadence
 from avoidd.mapping.leaves_stream import parse_leaves
-from avoidd.mapping.movers import CANDIDATE_YOUNG_S, CameraView, MoverTracker, SweptBox
+from avoidd.mapping.movers import CANDIDATE_YOUNG_S, MoverTracker, SweptBox
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.base import NED, Path, Planner, PlanningFailure
 from avoidd.planning.collision import ROUNDING_M, Bounds, CollisionWorld
@@ -75,10 +75,6 @@ class ReplanSettings:
     plan_budget_s: float = 0.08  # feasible stage (or the whole solve in thesis mode)
     predict_movers: bool = True  # yield to tracked movers (avoidd.planning.mover_sweeps)
     mover_speed_m_s: float = 2.0  # cruise cap for _MOVER_MEMORY_S after a mover was tracked
-    # The camera's horizontal half field of view and depth range: where a mover can be seen
-    # (movers.CameraView). None: not known, every mover is taken as in view.
-    camera_half_fov_rad: float | None = None
-    camera_range_m: float = 5.0
 
     @property
     def refine_budget_s(self) -> float:
@@ -166,7 +162,6 @@ class Replanner:
         self._leg: _Leg | None = None
         self._reference: NED | None = None
         self._vehicle: NED | None = None
-        self._yaw_rad: float | None = None
         self._speed = 0.0
         self._next_path_id = 1
         self._band: tuple[float, float] | None = None
@@ -193,11 +188,9 @@ class Replanner:
         self._leg = None
 
     def progress(self, reference: NED, vehicle: NED, velocity: NED,
-                 now: float | None = None, yaw_rad: float | None = None) -> None:
-        """`now` (any clock, seconds) lets the position's noise be measured (PoseNoise);
-        `yaw_rad`, the vehicle's heading, where the camera looks (movers.CameraView)."""
+                 now: float | None = None) -> None:
+        """`now` (any clock, seconds) lets the position's noise be measured (PoseNoise)."""
         self._reference, self._vehicle = tuple(reference), tuple(vehicle)
-        self._yaw_rad = yaw_rad if yaw_rad is not None and math.isfinite(yaw_rad) else None
         self._speed = math.hypot(*velocity)
         if now is not None:
             self.pose_noise.update(now, vehicle, velocity)
@@ -289,10 +282,10 @@ class Replanner:
                 self.movers = MoverTracker(export.resolution_m)
             self.movers.update(leaves.first[leaves.occupied], leaves.size[leaves.occupied],
                                export.t_s, leaves.first[~leaves.occupied],
-                               leaves.size[~leaves.occupied], self._camera_view())
+                               leaves.size[~leaves.occupied])
             self.sweeps = Sweeps(self.movers.swept_boxes(export.t_s), float(airframe[0]),
                                  float(airframe[2]))
-            if any(m.confirmed for m in self.movers.movers):
+            if self.movers.movers:
                 self._mover_seen_s = export.t_s
             self.candidates = self._candidate_sweeps(export.t_s, float(airframe[0]))
         return CollisionWorld.from_export(
@@ -302,14 +295,6 @@ class Replanner:
             near_radius_m=near_radius_m, check_step_m=s.planner.check_step_m, meter=self.meter,
             round_xy=True, oriented=oriented, band_down_m=self._band,
             rounding_m=min(ROUNDING_M, s.planner.margin_m))
-
-    def _camera_view(self) -> CameraView | None:
-        """Where the camera looks now, from the vehicle's last position and heading."""
-        s = self.settings
-        if s.camera_half_fov_rad is None or self._yaw_rad is None or self._vehicle is None:
-            return None
-        return CameraView((self._vehicle[0], self._vehicle[1]), self._yaw_rad,
-                          s.camera_half_fov_rad, s.camera_range_m)
 
     def _noise_fits(self) -> bool:
         """The box facing its way leaves `margin_m` beside the airframe: the position's

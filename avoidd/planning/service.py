@@ -22,8 +22,7 @@ from avoidd.planning.replanner import Replanner, Update
 class PlanningPort(Protocol):
     def request(self, leg_id: int, start: NED, goal: NED, now: float) -> None: ...
     def cancel(self) -> None: ...
-    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float,
-                 yaw_rad: float | None = None) -> None: ...
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None: ...
     def poll(self, now: float) -> list[Update]: ...
     def ready(self, now: float) -> bool: ...
 
@@ -116,10 +115,9 @@ class InlinePlanning:
         self.replanner.cancel()
         self._pending = []
 
-    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float,
-                 yaw_rad: float | None = None) -> None:
+    def progress(self, reference: NED, vehicle: NED, velocity: NED, now: float) -> None:
         if not self.down:
-            self.replanner.progress(reference, vehicle, velocity, now, yaw_rad)
+            self.replanner.progress(reference, vehicle, velocity, now)
 
     def ready(self, now: float) -> bool:
         """Updates wait to be collected (the caller may act on them before its next tick).

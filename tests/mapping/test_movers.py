@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from avoidd.mapping.movers import CANDIDATE_YOUNG_S, CameraView, MoverTracker
+from avoidd.mapping.movers import CANDIDATE_YOUNG_S, MoverTracker
 from avoidd.planning.mover_sweeps import Sweeps
 
 RES = 0.1
@@ -197,51 +197,3 @@ def test_a_slow_walker_too_slow_to_fit_stays_a_candidate_while_it_walks_into_fre
             unfitted += 1
             assert len(tracker.candidates(t)) == 1, t
     assert unfitted > 1.5 * CANDIDATE_YOUNG_S / DT  # longer than a standing blob would be
-
-
-def test_a_person_sized_blob_is_a_mover_after_one_fit_a_taller_one_after_three():
-    """Someone crossing at the edge of the view is in it for about a second: a low blob
-    moving into seen-free space is acted on at its first fit (not confirmed); a tall one
-    (a structure being passed) needs the confirming fits."""
-    free = _free_around((0.0, -8.0), (12.0, 8.0), edge=2)
-    first_mover = {}
-    for name, top in (("person", -1.8), ("tall", -3.5)):
-        tracker = MoverTracker(RES)
-        for t in np.arange(0.0, 1.2, DT):
-            e = -3.0 + 1.5 * t
-            v = _box((6.0, e - 0.25, top), (6.5, e + 0.25, 0.0))
-            tracker.update(v, np.ones(len(v), int), t, *free)
-            if tracker.movers and name not in first_mover:
-                first_mover[name] = (t, tracker.movers[0].confirmed)
-    t_person, confirmed = first_mover["person"]
-    assert not confirmed and t_person <= 0.3 + 1e-9
-    assert first_mover["tall"][0] >= t_person + 2 * DT - 1e-9
-    assert tracker.movers[0].confirmed
-
-
-def test_a_mover_predicted_out_of_view_coasts_on_longer_than_one_in_view():
-    """A person who walks out of the camera's view leaves a blob that stops changing. Where
-    the camera looks a mover would have been seen moving: read as stopped after _COAST_S.
-    Predicted beside the view, it is walked on for longer."""
-    ahead = CameraView((0.0, -3.0), 0.0, math.radians(43.0), 10.0)  # looks at it
-    away = CameraView((0.0, -3.0), math.pi, math.radians(43.0), 10.0)  # looks away
-    last = np.concatenate([_person(0.9, (0.0, 1.5)), _static()])  # the map stops changing
-    still_mover = {}
-    for name, view in (("ahead", ahead), ("away", away)):
-        tracker = _track(np.arange(0.0, 1.0, DT))
-        kept = []
-        for t in np.arange(1.0, 5.0, DT):
-            tracker.update(last, np.ones(len(last), int), t, view=view)
-            kept.append((t, bool(tracker.movers)))
-        still_mover[name] = max(t for t, m in kept if m)
-    assert still_mover["ahead"] < 0.9 + 1.2
-    assert 0.9 + 2.5 < still_mover["away"] < 0.9 + 3.5
-
-
-def test_the_camera_view_sees_within_its_field_of_view_and_range_only():
-    view = CameraView((1.0, 2.0), math.pi / 2, math.radians(40.0), 5.0)  # looking east
-    assert view.sees(np.array([1.0, 5.0]))
-    assert view.sees(np.array([2.0, 5.0]))  # 18 degrees off
-    assert not view.sees(np.array([4.0, 4.0]))  # 56 degrees off
-    assert not view.sees(np.array([1.0, 6.9]))  # beyond the range, less its edge
-    assert not view.sees(np.array([1.0, -1.0]))  # behind
