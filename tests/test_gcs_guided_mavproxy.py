@@ -11,12 +11,11 @@ from __future__ import annotations
 import time
 
 import pytest
-from test_e2e_udp import BIN, MAVPROXY, ROOT, StatusListener
+from mavproxy_rig import sim_daemon_and_mavproxy, wait_text
+from test_e2e_udp import MAVPROXY, StatusListener
 
 from avoidd.geo import ned_to_geo
 from avoidd.sim.options import SimOptions
-from avoidd.sim.ports import free_port
-from avoidd.sim.processes import Process
 
 pytestmark = [
     pytest.mark.realtime,
@@ -24,66 +23,46 @@ pytestmark = [
 ]
 
 
-def _wait_text(status: StatusListener, text: str, timeout_s: float) -> None:
-    end = time.monotonic() + timeout_s
-    while text not in "".join(status.texts):
-        assert time.monotonic() < end, f"GCS never got {text!r}; got {status.texts}"
-        time.sleep(0.05)
-
-
 def test_mavproxy_guided_goal_is_flown_by_avoidd(tmp_path):
-    daemon_port, gcs_port = free_port(), free_port()
-    config = tmp_path / "config.yaml"
-    config.write_text(f"link:\n  url: udpin:127.0.0.1:{daemon_port}\n"
-                      "camera:\n  source: none\n"
-                      "planning:\n  planner: straight_line\n"
-                      "recording:\n  flight_logs: false\n")
     goal = ned_to_geo(SimOptions().home, 15.0, 5.0, 0.0)
     back = ned_to_geo(SimOptions().home, 0.0, 10.0, 0.0)
     status = StatusListener()
-    procs: list[Process] = []
     try:
-        procs.append(Process("avoidd sim", [str(BIN / "avoidd"), "sim", "--tcp-port", "0",
-                                            "--udp-out", f"127.0.0.1:{daemon_port}",
-                                            "--udp-out", f"127.0.0.1:{gcs_port}",
-                                            "--ekf-ready-s", "2"], cwd=ROOT))
-        procs.append(Process("avoidd run", [str(BIN / "avoidd"), "run", "--config",
-                                            str(config)], cwd=ROOT))
-        gcs = Process("mavproxy", [MAVPROXY, f"--master=udpin:127.0.0.1:{gcs_port}",
-                                   f"--out=udpout:127.0.0.1:{status.port}",
-                                   "--no-state", "--nowait"], stdin=True, cwd=tmp_path)
-        procs.append(gcs)
-        gcs.wait_for("online system 1", 30)
-        _wait_text(status, "avoidd: healthy again", 60)
-        gcs.send("mode guided")
-        gcs.wait_for("GUIDED", 10)
-        end = time.monotonic() + 30
-        while True:  # arming waits for the EKF, as on ArduPilot
-            start = len(gcs.lines)
-            gcs.send("arm throttle")
-            time.sleep(1.0)
-            if any("ARMED" in line for line in gcs.lines[start:]):
-                break
-            assert time.monotonic() < end, gcs.lines[-20:]
-        gcs.send("takeoff 4")
-        time.sleep(6.0)
-        # Addressed to the autopilot's component, as Mission Planner and QGroundControl
-        # address it: the autopilot keeps it, and avoidd learns it from the autopilot's
-        # POSITION_TARGET_GLOBAL_INT alone.
-        gcs.send("set target_component 1")
-        gcs.send(f"guided {goal.lat_deg:.7f} {goal.lon_deg:.7f} 4")
-        _wait_text(status, "avoidd: goal from GCS: flying to", 15)
-        _wait_text(status, "avoidd: goal from GCS reached, holding", 60)
-        # MAVProxy's default, component 0: the autopilot forwards it to avoidd as well.
-        heard = len(status.texts)
-        gcs.send("set target_component 0")
-        gcs.send(f"guided {back.lat_deg:.7f} {back.lon_deg:.7f} 6")
-        end = time.monotonic() + 60
-        while "avoidd: goal from GCS reached, holding" not in status.texts[heard:]:
-            assert time.monotonic() < end, status.texts[heard:]
-            time.sleep(0.1)
-        assert any("goal from GCS: flying to" in t for t in status.texts[heard:])
+        with sim_daemon_and_mavproxy(tmp_path, "camera:\n  source: none\n"
+                                     "planning:\n  planner: straight_line\n"
+                                     "recording:\n  flight_logs: false\n", status) as gcs:
+            _fly_goals(gcs, status, goal, back)
     finally:
-        for p in reversed(procs):
-            p.stop()
         status.close()
+
+
+def _fly_goals(gcs, status: StatusListener, goal, back) -> None:
+    wait_text(status, "avoidd: healthy again", 60)
+    gcs.send("mode guided")
+    gcs.wait_for("GUIDED", 10)
+    end = time.monotonic() + 30
+    while True:  # arming waits for the EKF, as on ArduPilot
+        start = len(gcs.lines)
+        gcs.send("arm throttle")
+        time.sleep(1.0)
+        if any("ARMED" in line for line in gcs.lines[start:]):
+            break
+        assert time.monotonic() < end, gcs.lines[-20:]
+    gcs.send("takeoff 4")
+    time.sleep(6.0)
+    # Addressed to the autopilot's component, as Mission Planner and QGroundControl
+    # address it: the autopilot keeps it, and avoidd learns it from the autopilot's
+    # POSITION_TARGET_GLOBAL_INT alone.
+    gcs.send("set target_component 1")
+    gcs.send(f"guided {goal.lat_deg:.7f} {goal.lon_deg:.7f} 4")
+    wait_text(status, "avoidd: goal from GCS: flying to", 15)
+    wait_text(status, "avoidd: goal from GCS reached, holding", 60)
+    # MAVProxy's default, component 0: the autopilot forwards it to avoidd as well.
+    heard = len(status.texts)
+    gcs.send("set target_component 0")
+    gcs.send(f"guided {back.lat_deg:.7f} {back.lon_deg:.7f} 6")
+    end = time.monotonic() + 60
+    while "avoidd: goal from GCS reached, holding" not in status.texts[heard:]:
+        assert time.monotonic() < end, status.texts[heard:]
+        time.sleep(0.1)
+    assert any("goal from GCS: flying to" in t for t in status.texts[heard:])
