@@ -12,6 +12,9 @@ from avoidd.sim import params
 from avoidd.sim.options import SimOptions
 from tests.sim.sim_testing import VELOCITY_ONLY, World
 
+# The simulator's own defaults, as it announces them (WPNAV_ACCEL in cm/s/s).
+ACCEL_M_S2, JERK_M_S3 = SimOptions().max_accel_m_s2, SimOptions().max_jerk_m_s3
+
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 
 
@@ -35,7 +38,7 @@ def test_read_by_name_and_by_index() -> None:
     index = params.index_of("WPNAV_ACCEL")
     gcs.send(gcs.mav.param_request_read_encode(1, 1, b"", index))
     reply = gcs.wait_for("PARAM_VALUE", match=lambda m: m.param_id == "WPNAV_ACCEL")
-    assert reply.param_value == pytest.approx(250.0)  # cm/s/s, as ArduPilot's default
+    assert reply.param_value == pytest.approx(ACCEL_M_S2 * 100)  # cm/s/s, as ArduPilot
     assert reply.param_index == index and reply.param_count == len(params.PARAMS)
 
 
@@ -59,7 +62,7 @@ def test_list_sends_every_modelled_parameter_with_its_index() -> None:
     assert list(got) == [p.name for p in params.PARAMS]
     assert [i for i, _, _ in got.values()] == list(range(len(params.PARAMS)))
     assert got["AVOID_ENABLE"][1:] == (3.0, mavlink.MAV_PARAM_TYPE_INT8)
-    assert got["PSC_JERK_XY"][1] == pytest.approx(5.0)
+    assert got["PSC_JERK_XY"][1] == pytest.approx(JERK_M_S3)
 
 
 def test_set_is_announced_on_every_link_and_read_back() -> None:
@@ -87,10 +90,10 @@ def test_a_refused_value_is_named_and_the_old_one_echoed() -> None:
     gcs, companion = world.link(), world.link(1, 191)
     _set(gcs, "WPNAV_ACCEL", 0.0)
     (echo,) = _values(gcs, "WPNAV_ACCEL")
-    assert echo.param_value == pytest.approx(250.0)
+    assert echo.param_value == pytest.approx(ACCEL_M_S2 * 100)
     assert "Param write denied (WPNAV_ACCEL 0)" in gcs.texts()
     assert _values(companion, "WPNAV_ACCEL") == []  # only the link that asked
-    assert world.vehicle.autopilot.limits.accel_m_s2 == pytest.approx(2.5)
+    assert world.vehicle.autopilot.limits.accel_m_s2 == pytest.approx(ACCEL_M_S2)
     _set(gcs, "GUID_TIMEOUT", float("nan"))  # ArduPilot ignores a value that is not finite
     assert _values(gcs, "GUID_TIMEOUT") == []
     assert world.vehicle.autopilot.options.guid_timeout_s == SimOptions().guid_timeout_s
