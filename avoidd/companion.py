@@ -130,6 +130,7 @@ class Companion:
         rate = config.gcs.named_value_rate_hz
         self._values_period_s = math.inf if rate <= 0 else 1.0 / rate
         self._next_values_s = now
+        self._values_linked = False  # the link was up at the last poll
 
     @property
     def link_up(self) -> bool:
@@ -188,8 +189,14 @@ class Companion:
         return out
 
     def _send_values(self, now: float) -> None:
-        """The GCS's NAMED_VALUE_FLOATs (avoidd.gcs_state), once a period while linked."""
-        if not self.session.link_up or now < self._next_values_s:
+        """The GCS's NAMED_VALUE_FLOATs (avoidd.gcs_state), once a period while linked; a
+        link that comes up starts the periods anew, from its first send."""
+        if not self.session.link_up:
+            self._values_linked = False
+            return
+        if not self._values_linked:
+            self._values_linked, self._next_values_s = True, now
+        if now < self._next_values_s:
             return
         self._next_values_s = next_send_s(self._next_values_s, now, self._values_period_s)
         for msg in named_value_messages(self.gcs_state(now), self.session.boot_ms(now)):

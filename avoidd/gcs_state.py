@@ -82,10 +82,11 @@ def planner_state(phase: str, failsafe: bool, leg: str, takeoff: bool) -> Planne
 
 def next_send_s(due_s: float, now: float, period_s: float) -> float:
     """When to send next after sending at `now` what was due at `due_s`: on the grid of
-    periods, or a period from now when behind it (after the link came up late, or a stall),
-    never a burst to catch up."""
+    periods, or a period from now when more than half a period behind it (after the link
+    came up late, or a stall): never a burst to catch up, never two sends closer than half
+    a period."""
     following = due_s + period_s
-    return following if following > now else now + period_s
+    return following if following - now >= period_s / 2 else now + period_s
 
 
 def _known(value: float | None, cap: float = math.inf) -> float:

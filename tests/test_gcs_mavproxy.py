@@ -22,7 +22,7 @@ pytestmark = [
 
 
 class Listener(StatusListener):
-    """StatusListener that also keeps avoidd's NAMED_VALUE_FLOATs, with when they came."""
+    """StatusListener that also keeps avoidd's NAMED_VALUE_FLOATs, with when they were sent."""
 
     def __init__(self) -> None:
         self.named: list[tuple[float, str, float]] = []
@@ -43,7 +43,8 @@ class Listener(StatusListener):
                 elif kind == "HEARTBEAT":
                     self.heartbeats += 1
                 elif kind == "NAMED_VALUE_FLOAT":
-                    self.named.append((time.monotonic(), msg.name, msg.value))
+                    # When avoidd sent it (its boot clock), not when MAVProxy passed it on.
+                    self.named.append((msg.time_boot_ms / 1000.0, msg.name, msg.value))
 
 
 def _wait_file(path: Path, timeout_s: float) -> dict:

@@ -79,6 +79,7 @@ def test_the_messages_decode_to_the_values_with_their_names_and_time():
     (10.0, 10.02, 1.0, 11.0),  # polled a little late: the grid holds
     (0.0, 5.0, 1.0, 6.0),  # the link came up 5 s late: no burst to catch up
     (10.0, 10.6, 0.5, 11.1),  # a stall past the next one: a period from now
+    (0.0, 0.91, 1.0, 1.91),  # the link came up just before the grid's next: not twice
 ])
 def test_the_next_send(due, now, period, following):
     assert next_send_s(due, now, period) == pytest.approx(following)

@@ -94,12 +94,15 @@ def test_the_speed_cap_and_the_map_age_are_sane_in_flight(flown):
                for cap, why, _ in flying)  # mostly, the mission's own speed
 
 
-@pytest.mark.parametrize(("rate_hz", "count"), [(0.0, 0), (1.0, 5 * 6)])
-def test_the_rate_is_the_configured_one(rate_hz, count):
+@pytest.mark.parametrize(("rate_hz", "sends"), [(0.0, 0), (1.0, 6)])
+def test_the_rate_is_the_configured_one(rate_hz, sends):
     config = default_config()
     config = dataclasses.replace(config, gcs=dataclasses.replace(
         config.gcs, named_value_rate_hz=rate_hz))
     flight = make_flight(config=config)  # blind, on the ground: values still go out
     flight.gcs.named_values.clear()
     flight.harness.run_for(6.0)
-    assert len(flight.gcs.named_values) == count
+    got = len(flight.gcs.named_values)
+    assert got % 5 == 0  # the five values go together
+    # Six periods hold six sends, one more or less as the window falls on the periods.
+    assert abs(got // 5 - sends) <= (1 if sends else 0), got
