@@ -66,12 +66,15 @@ class StatusListener:
             except OSError:
                 continue
             for msg in self._codec.decode(data):
-                if msg.get_srcComponent() != 196:
-                    continue
-                if msg.get_type() == "STATUSTEXT":
-                    self.texts.append(msg.text)
-                elif msg.get_type() == "HEARTBEAT":
-                    self.heartbeats += 1
+                if msg.get_srcComponent() == 196:
+                    self.on_message(msg)
+
+    def on_message(self, msg) -> None:
+        """One message from avoidd's component."""
+        if msg.get_type() == "STATUSTEXT":
+            self.texts.append(msg.text)
+        elif msg.get_type() == "HEARTBEAT":
+            self.heartbeats += 1
 
     def wait_for(self, text: str, timeout_s: float) -> None:
         end = time.monotonic() + timeout_s

@@ -28,23 +28,11 @@ class Listener(StatusListener):
         self.named: list[tuple[float, str, float]] = []
         super().__init__()
 
-    def _run(self) -> None:
-        while self._running:
-            try:
-                data = self.sock.recv(65536)
-            except OSError:
-                continue
-            for msg in self._codec.decode(data):
-                if msg.get_srcComponent() != 196:
-                    continue
-                kind = msg.get_type()
-                if kind == "STATUSTEXT":
-                    self.texts.append(msg.text)
-                elif kind == "HEARTBEAT":
-                    self.heartbeats += 1
-                elif kind == "NAMED_VALUE_FLOAT":
-                    # When avoidd sent it (its boot clock), not when MAVProxy passed it on.
-                    self.named.append((msg.time_boot_ms / 1000.0, msg.name, msg.value))
+    def on_message(self, msg) -> None:
+        super().on_message(msg)
+        if msg.get_type() == "NAMED_VALUE_FLOAT":
+            # When avoidd sent it (its boot clock), not when MAVProxy passed it on.
+            self.named.append((msg.time_boot_ms / 1000.0, msg.name, msg.value))
 
 
 def _wait_file(path: Path, timeout_s: float) -> dict:
