@@ -60,7 +60,6 @@ from avoidd.geo import GeoPoint  # noqa: E402
 from avoidd.mavlink.copter import CopterMode  # noqa: E402
 from avoidd.mavlink.mission_items import MissionItem  # noqa: E402
 from avoidd.planning.compute import make_meter  # noqa: E402
-from avoidd.planning.service import InlinePlanning  # noqa: E402
 from avoidd.safety.health import Action  # noqa: E402
 from avoidd.settings_from_config import airframe_half_m, make_replanner  # noqa: E402
 from avoidd.sim.assessment import clearance  # noqa: E402
@@ -69,6 +68,7 @@ from avoidd.sim.harness import Pipe  # noqa: E402
 from avoidd.sim.in_memory import Flight, FlightError, make_flight, wire_perception  # noqa: E402
 from avoidd.sim.onboard import OnboardPerception  # noqa: E402
 from avoidd.sim.options import SimOptions  # noqa: E402
+from avoidd.sim.planning_pump import SimulatedPlanning  # noqa: E402
 from avoidd.sim.route import mission_route  # noqa: E402
 from avoidd.sim.scenario import Scenario, load_scenario, scenario_config  # noqa: E402
 from avoidd.sim.scenario_plot import format_table  # noqa: E402
@@ -215,7 +215,7 @@ def _glitch(offset: tuple[float, float, float]) -> Callable[[Context], None]:
 
 def _kill_planner(ctx: Context) -> None:
     planning = ctx.flight.companion.planning
-    assert isinstance(planning, InlinePlanning)
+    assert isinstance(planning, SimulatedPlanning)
     planning.down = True
 
 
@@ -233,7 +233,7 @@ def _restart_daemon(ctx: Context) -> None:
     f, h = ctx.flight, ctx.flight.harness
     assert f.world is not None
     meter = make_meter("model", seed=ctx.seed + 2)
-    planning = InlinePlanning(make_replanner(ctx.config, meter), simulate_compute=True,
+    planning = SimulatedPlanning(make_replanner(ctx.config, meter), simulate_compute=True,
                               now=h.now)
     onboard = OnboardPerception(ctx.config, f.world, f.sim, planning, CAMERA_FPS, ctx.seed + 1)
     companion = Companion(ctx.config, h.now, onboard.poses, planning, observer=f.log)
@@ -253,7 +253,7 @@ def _starve(flight: Flight, every: float = 1, late_s: float = 0.0,
     """A CPU shared with busy processes: perception reads only every `every`-th frame and
     maps each `late_s` after it came, and each planning step takes `planner` times its
     compute time (avoidd.sim.onboard, avoidd.planning.service)."""
-    assert flight.onboard is not None and isinstance(flight.companion.planning, InlinePlanning)
+    assert flight.onboard is not None and isinstance(flight.companion.planning, SimulatedPlanning)
     flight.onboard.starve_every = int(every)
     flight.onboard.starve_late_s = late_s
     flight.companion.planning.slowdown = planner

@@ -14,7 +14,6 @@ from avoidd.mavlink.copter import CopterMode
 from avoidd.mavlink.mission_items import MissionItem
 from avoidd.mission.leg_flight import NO_WAY_FOUND
 from avoidd.planning.compute import make_meter
-from avoidd.planning.service import InlinePlanning
 from avoidd.sensing.recording import Recorder
 from avoidd.settings_from_config import make_replanner
 from avoidd.sim.flight_log import FlightLog
@@ -22,6 +21,7 @@ from avoidd.sim.gcs import GroundStation
 from avoidd.sim.harness import Harness, Peer, Pipe
 from avoidd.sim.onboard import OnboardPerception
 from avoidd.sim.options import SimOptions
+from avoidd.sim.planning_pump import SimulatedPlanning
 from avoidd.sim.report import FlightSummary, summarize
 from avoidd.sim.route import mission_route
 from avoidd.sim.vehicle import SimVehicle
@@ -132,7 +132,7 @@ def make_flight(*, up: Pipe | None = None, down: Pipe | None = None,
         config = config or default_config()
         seed = sim.options.seed
         meter = make_meter(compute, seed=seed + 1)
-        planning = InlinePlanning(make_replanner(config, meter), simulate_compute=True)
+        planning = SimulatedPlanning(make_replanner(config, meter), simulate_compute=True)
         onboard = OnboardPerception(config, world, sim, planning, camera_fps, seed)
         companion = Companion(config, harness.now, onboard.poses, planning, observer=log,
                               keep=keep, rebuild_planner=lambda cfg: planning.rebuild(

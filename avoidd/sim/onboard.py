@@ -21,10 +21,10 @@ from avoidd.perception.backstop import ObstacleSectors
 from avoidd.perception.core import IDLE_POLL_S, PerceptionCore, PerceptionReport
 from avoidd.perception.pipeline import PerceptionPipeline
 from avoidd.perception.pose_ring import PoseSample
-from avoidd.planning.service import InlinePlanning
 from avoidd.sensing.frame import DepthFrame, Intrinsics
 from avoidd.sim.camera_task import true_body_pose
 from avoidd.sim.depth_camera import CameraModel, render
+from avoidd.sim.planning_pump import SimulatedPlanning
 from avoidd.sim.vehicle import SimVehicle
 from avoidd.sim.world import World
 
@@ -48,7 +48,7 @@ class OnboardPerception:
     hands each out once, as PerceptionProcess.poll_sectors does, for the MAVLink side."""
 
     def __init__(self, config: Config, world: World, vehicle: SimVehicle,
-                 planning: InlinePlanning, camera_fps: float = 15.0, seed: int = 0) -> None:
+                 planning: SimulatedPlanning, camera_fps: float = 15.0, seed: int = 0) -> None:
         cam = config.camera
         self.model = CameraModel(width=cam.width, height=cam.height, fx=cam.fx, fy=cam.fy,
                                  cx=cam.cx, cy=cam.cy, depth_scale_m=cam.depth_scale_m,

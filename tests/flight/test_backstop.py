@@ -16,11 +16,11 @@ from avoidd.config import default_config
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import mavlink
 from avoidd.mavlink.mission_items import MissionItem
-from avoidd.planning.service import InlinePlanning
 from avoidd.settings_from_config import airframe_half_m
 from avoidd.sim.assessment import airborne, clearance
 from avoidd.sim.in_memory import Flight, make_flight
 from avoidd.sim.options import SimOptions
+from avoidd.sim.planning_pump import SimulatedPlanning
 from avoidd.sim.scenario import scenario_config
 from avoidd.sim.world import World
 from avoidd.sim.world_file import parse_world_text
@@ -83,7 +83,7 @@ def _fly_at_the_wall(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     # No map reaches the planner, not even perception's first (empty) one: nothing of ours
     # slows the vehicle for the wall (the speed cap to seen-free space would), so what
     # stops it, if anything, is the autopilot.
-    monkeypatch.setattr(InlinePlanning, "submit_map", lambda self, export, now: None)
+    monkeypatch.setattr(SimulatedPlanning, "submit_map", lambda self, export, now: None)
     flight = make_flight(config=config, options=options, world=_world(tmp_path))
     sent = _stream_backstop(flight)
     flight.upload(_items())

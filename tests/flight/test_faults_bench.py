@@ -15,10 +15,10 @@ import numpy as np
 
 from avoidd.config import default_config
 from avoidd.mavlink.codec import Codec, mavlink
-from avoidd.planning.service import InlinePlanning
 from avoidd.settings_from_config import make_replanner
 from avoidd.sim.estimator import PositionEstimator
 from avoidd.sim.harness import Pipe
+from avoidd.sim.planning_pump import SimulatedPlanning
 
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "faults.py"
 
@@ -88,7 +88,7 @@ def test_a_pipe_delays_duplicates_and_corrupts():
 
 
 def test_inline_planning_dies_and_restarts_as_the_planner_process_does():
-    planning = InlinePlanning(make_replanner(default_config()), now=0.0, restart_s=1.0)
+    planning = SimulatedPlanning(make_replanner(default_config()), now=0.0, restart_s=1.0)
     assert planning.alive and planning.last_heard_s == 0.0
     planning.ready(1.0)
     assert planning.last_heard_s == 1.0

@@ -1,59 +1,67 @@
-"""The in-memory planner's timing, which must be the planner process's: a step's results go
-out when the step ends, and a step that leaves work is followed at once by the next."""
+"""The daemon's in-process planning port (planners with no process of their own): a poll
+returns what the work waiting gives, steps chained as the planner process chains them, it
+is heard at every call, and a restart drops the leg."""
 
 from __future__ import annotations
 
-from avoidd.planning.compute import ModelMeter
 from avoidd.planning.service import InlinePlanning
 
 
-class _Steps:
-    """A Replanner stand-in: each step costs its modelled time and returns its updates."""
+class _Replanner:
+    """Each step gives one update while work is left; cancel drops the work."""
 
-    def __init__(self, steps: list[tuple[float, list[str]]]) -> None:
-        self.meter = ModelMeter()
-        self.interrupt = None
-        self._steps = list(steps)
-        self.started_at: list[float] = []
-        self._map = False
+    def __init__(self, steps: int) -> None:
+        self.left = 0
+        self.steps = steps
+        self.cancels = 0
+        self.world = object()
+        self.requests: list[tuple] = []
 
     @property
     def has_work(self) -> bool:
-        return bool(self._steps) and (self._map or len(self.started_at) > 0)
+        return self.left > 0
 
-    def on_map(self, export) -> None:
-        self._map = True
+    def request(self, leg_id, start, goal) -> None:
+        self.requests.append((leg_id, start, goal))
+        self.left = self.steps
 
     def step(self, now: float) -> list[str]:
-        if not self._steps:
-            return []  # as the Replanner: nothing pending, nothing done
-        self.started_at.append(now)
-        cost_s, updates = self._steps.pop(0)
-        self.meter.polls += round(cost_s / 1e-6)  # POLL_S: one microsecond each
-        return updates
+        if not self.left:
+            return []
+        self.left -= 1
+        return [f"update {self.steps - self.left} at {now}"]
+
+    def cancel(self) -> None:
+        self.cancels += 1
+        self.left = 0
 
 
-def _planning(steps, next_map_s: float) -> tuple[InlinePlanning, _Steps]:
-    replanner = _Steps(steps)
-    planning = InlinePlanning(replanner, simulate_compute=True)  # type: ignore[arg-type]
-    planning.expect_map(next_map_s)
-    return planning, replanner
+def test_a_poll_chains_the_steps_the_work_needs_and_is_heard():
+    replanner = _Replanner(steps=3)
+    planning = InlinePlanning(replanner, now=0.0)  # type: ignore[arg-type]
+    assert planning.alive and planning.last_heard_s == 0.0
+    assert not planning.ready(0.5) and planning.poll(0.5) == []
+    planning.request(1, (0.0, 0.0, -1.0), (5.0, 0.0, -1.0), 1.0)
+    assert planning.ready(1.0)
+    assert planning.poll(1.1) == ["update 1 at 1.1", "update 2 at 1.1", "update 3 at 1.1"]
+    assert not planning.ready(1.2) and planning.last_heard_s == 1.2
 
 
-def test_the_brake_goes_out_when_its_step_ends_and_the_replan_follows_at_once():
-    planning, replanner = _planning([(0.010, ["brake"]), (0.030, ["path"])], next_map_s=0.1)
-    planning.submit_map(object(), 0.0)  # type: ignore[arg-type]
-    assert replanner.started_at == [0.0, 0.010]  # no wait for the brake to be collected
-    assert not planning.ready(0.005) and planning.poll(0.005) == []
-    assert planning.ready(0.010) and planning.poll(0.010) == ["brake"]
-    assert not planning.ready(0.039)
-    assert planning.poll(0.040) == ["path"]
+def test_a_chain_is_bounded_and_the_rest_comes_with_the_next_poll():
+    replanner = _Replanner(steps=6)
+    planning = InlinePlanning(replanner)  # type: ignore[arg-type]
+    planning.request(1, (0.0, 0.0, -1.0), (5.0, 0.0, -1.0), 0.0)
+    first = planning.poll(0.1)
+    assert 1 <= len(first) < 6
+    assert len(first) + len(planning.poll(0.2)) == 6
 
 
-def test_the_chain_stops_where_the_next_map_is_due():
-    planning, replanner = _planning([(0.010, ["brake"]), (0.030, ["path"])], next_map_s=0.005)
-    planning.submit_map(object(), 0.0)  # type: ignore[arg-type]
-    assert replanner.started_at == [0.0]  # the next map comes first
-    assert planning.poll(0.010) == ["brake"]  # ... and the loop goes on from there
-    assert replanner.started_at == [0.0, 0.010]
-    assert planning.poll(0.040) == ["path"]
+def test_a_restart_or_a_rebuild_drops_the_leg():
+    old = _Replanner(steps=3)
+    planning = InlinePlanning(old)  # type: ignore[arg-type]
+    planning.request(1, (0.0, 0.0, -1.0), (5.0, 0.0, -1.0), 0.0)
+    planning.restart()
+    assert planning.restarts == 1 and old.world is None and planning.poll(0.1) == []
+    new = _Replanner(steps=1)
+    planning.rebuild(new)  # type: ignore[arg-type]
+    assert planning.restarts == 2 and planning.replanner is new and old.cancels >= 2
