@@ -119,6 +119,7 @@ class RunResult:
     # stopping distance at the flight's top speed (avoidd.sim.flyaway): past it, a fly-away.
     max_deviation_m: float = math.nan
     corridor_m: float = math.nan
+    top_speed_m_s: float = math.nan  # the true vehicle's fastest over the ground, in the air
 
     @property
     def flyaway(self) -> bool:
@@ -143,13 +144,20 @@ def scenario_config(mode: str, base: Config | None = None) -> Config:
                                guidance=dataclasses.replace(config.guidance, mode=mode))
 
 
-def scenario_options(scenario: Scenario, home: GeoPoint) -> SimOptions:
+def scenario_options(scenario: Scenario, home: GeoPoint,
+                     cruise_m_s: float | None = None) -> SimOptions:
+    """The simulated vehicle for `scenario`: GPS noise and wind by its seed, and an
+    autopilot speed limit (WPNAV_SPEED) at least the daemon's `cruise_m_s`, as an
+    integrator flying faster than the default 5 m/s sets it."""
     seed = scenario.seed
+    limit = max(SimOptions.max_speed_xy_m_s, cruise_m_s or 0.0)
     if not scenario.noise:
-        return SimOptions(home=home, ekf_ready_s=2.0, track_rate_hz=50.0, seed=seed)
+        return SimOptions(home=home, ekf_ready_s=2.0, track_rate_hz=50.0, seed=seed,
+                          max_speed_xy_m_s=limit)
     return SimOptions(home=home, ekf_ready_s=2.0, position_noise_m=0.02 * (seed % 3),
                       wind_speed_m_s=1.0 * (seed % 4), wind_from_deg=(67.0 * seed) % 360,
-                      gust_m_s=0.3 * (seed % 4), track_rate_hz=50.0, seed=seed)
+                      gust_m_s=0.3 * (seed % 4), track_rate_hz=50.0, seed=seed,
+                      max_speed_xy_m_s=limit)
 
 
 def load_scenario(scenario: Scenario, config: Config | None = None
@@ -223,7 +231,7 @@ def run_scenario(scenario: Scenario, *, config: Config | None = None,
     machine."""
     config = scenario_config(scenario.mode, config)
     world, items = load_scenario(scenario, config)
-    options = scenario_options(scenario, world.spec.home)
+    options = scenario_options(scenario, world.spec.home, config.guidance.cruise_speed_m_s)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     flight = make_flight(config=config, options=options, world=world, camera_fps=camera_fps,
                          compute=compute, recorder=recorder)
@@ -311,7 +319,7 @@ def judge(scenario: Scenario, flight: Flight, items: list[MissionItem], config: 
         sim_s=flight.harness.now, texts=flight.texts(), track=track, paths=list(log.paths),
         waypoints=legs, optimum_points=optimum_points, world=world, error=error,
         time_ratio=time_ratio, max_deviation_m=deviation,
-        corridor_m=stopping_m(top, config, flight.sim.options))
+        corridor_m=stopping_m(top, config, flight.sim.options), top_speed_m_s=top)
 
 
 def _flown_legs(route: list) -> list[tuple[float, float, float]]:
