@@ -63,7 +63,9 @@ guidance:
   # Rate (Hz) of the position/velocity setpoint stream in GUIDED, 1..100.
   setpoint_rate_hz: 20.0
   # Horizontal cruise speed in m/s, 0.1..20, at most max_speed_m_s; a mission's
-  # DO_CHANGE_SPEED overrides it in flight.
+  # DO_CHANGE_SPEED overrides it in flight. Faster than the vehicle can stop in within the
+  # camera's range (perception.max_depth_m, after a map's latency: about 3.5 m/s with 5 m)
+  # it flies at that speed instead, and the GCS sees AVD_CAPWHY 4.
   cruise_speed_m_s: 3.0
   # Hard limit on commanded speed in m/s, 0.1..30.
   max_speed_m_s: 8.0

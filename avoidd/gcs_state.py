@@ -44,6 +44,7 @@ class CapReason(IntEnum):
     LINK = 1  # a slow link (guidance.latency_budget_m)
     MAPS = 2  # late or slow maps (guidance.map_budget_m)
     MOVERS = 3  # something moving is about (planning.mover_speed_m_s)
+    RANGE = 4  # the camera's range: no faster than it can stop within what it can see
 
 
 @dataclass(frozen=True)

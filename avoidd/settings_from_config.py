@@ -19,7 +19,7 @@ from avoidd.mavlink.signing import KeyFileError, SigningSettings, read_key_file,
 from avoidd.mission.settings import SequencerSettings
 from avoidd.planning.compute import WallMeter
 from avoidd.planning.registry import make_planner, planner_kind
-from avoidd.planning.replanner import Replanner, ReplanSettings
+from avoidd.planning.replanner import NEAR_MARGIN_M, Replanner, ReplanSettings
 from avoidd.planning.settings import PlannerSettings
 from avoidd.safety.health import HealthLimits
 from avoidd.sensing.filters import FilterSettings
@@ -93,7 +93,19 @@ def sequencer_settings(config: Config) -> SequencerSettings:
         max_leg_m=config.mission.max_leg_m,
         ceiling_m=config.planning.max_altitude_m,
         fence_radius_m=config.planning.fence_radius_m or None,
+        camera_reach_m=camera_reach_m(config),
     )
+
+
+def camera_reach_m(config: Config) -> float:
+    """The farthest ahead a stop may end (SequencerSettings.camera_reach_m): the camera's
+    range less the drone box's radius at any yaw and the margin the planner keeps beyond
+    a stopping distance (NEAR_MARGIN_M). None of it without a camera or a planner that
+    needs a map: nothing is seen then, and nothing avoided."""
+    if not camera_expected(config):
+        return math.inf
+    radius = planner_settings(config).half_extents_yawfree[0]
+    return max(config.perception.max_depth_m - radius - NEAR_MARGIN_M, 0.0)
 
 
 def health_limits(config: Config) -> HealthLimits:

@@ -21,7 +21,7 @@ from avoidd.guidance.velocity_targets import velocity_target
 from avoidd.mavlink.setpoints import Setpoint
 from avoidd.mavlink.vehicle_state import VehicleState
 from avoidd.mission.leash import Progress
-from avoidd.mission.map_cap import MapPace, map_speed_cap
+from avoidd.mission.map_cap import MapPace, map_speed_cap, range_speed_cap
 from avoidd.mission.ports import WARNING, AutopilotPort, FlightObserver, has_pose
 from avoidd.mission.settings import SequencerSettings
 from avoidd.mission.steps import Bounds
@@ -94,9 +94,11 @@ class LegFlight:
 
     def speed_limit(self, now: float) -> tuple[float, str]:
         """The speed a leg flies at now and what sets it (for the GCS): "mission" (its own
-        speed), or the cap that binds, "link", "maps" or "movers"; a tie is the mission's."""
+        speed), or the cap that binds, "link", "maps", "movers" or "range"; a tie is the
+        mission's."""
         caps = {"mission": self.speed_m_s, "link": self._link_cap_m_s(),
-                "maps": self._map_cap_m_s(now), "movers": self._mover_cap_m_s}
+                "maps": self._map_cap_m_s(now), "movers": self._mover_cap_m_s,
+                "range": self._range_cap_m_s(now)}
         reason = min(caps, key=lambda k: caps[k])
         return caps[reason], reason
 
@@ -183,8 +185,9 @@ class LegFlight:
         """The speed asked for, capped on a slow link: every pose arrives late and every
         setpoint acts late, so the vehicle is a round trip further on than anything the
         daemon sees or sends assumes; `latency_budget_m` bounds that distance. Capped too
-        on maps that are old or far apart (`_map_cap_m_s`), and while movers are about."""
-        return min(self._speed_but_maps_m_s(), self._map_cap_m_s(now))
+        on maps that are old or far apart (`_map_cap_m_s`), while movers are about, and to
+        what the camera can see (`_range_cap_m_s`)."""
+        return min(self._speed_but_maps_m_s(), self._map_cap_m_s(now), self._range_cap_m_s(now))
 
     def _speed_but_maps_m_s(self) -> float:
         """The speed asked for under every cap but the maps'."""
@@ -203,6 +206,16 @@ class LegFlight:
             return math.inf
         return map_speed_cap(pace.blind_s(now), pace.free_ahead_m, self.settings.map_budget_m,
                              self.settings.max_accel_m_s2)
+
+    def _range_cap_m_s(self, now: float) -> float:
+        """avoidd.mission.map_cap.range_speed_cap: blind from the newest map's frame until
+        the next is acted on, then braked, the vehicle stops within what its camera can
+        see (`camera_reach_m`). Thesis mode's stepper flies no speed."""
+        if self.settings.mode == "thesis" or math.isinf(self.settings.camera_reach_m):
+            return math.inf
+        pace = self._map_pace
+        blind = pace.blind_s(now) if pace is not None else 0.0
+        return range_speed_cap(blind, self.settings.camera_reach_m, self.settings.max_accel_m_s2)
 
     def _note_map(self, update: PathUpdate | FreeUpdate, follower: Follower, now: float) -> None:
         """The map `update` was made on: its age is taken when it is first acted on (a path

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["MIN_CAP_M_S", "MapPace", "map_speed_cap"]
+__all__ = ["MIN_CAP_M_S", "MapPace", "map_speed_cap", "range_speed_cap"]
 
 # Never slower than this: the follower already stops short of unseen space by itself, and a
 # vehicle that never moves never sees further either.
@@ -55,7 +55,27 @@ def map_speed_cap(blind_s: float, free_ahead_m: float, budget_m: float,
     free = max(free_ahead_m, 0.0)
     if math.isinf(free):
         return max(by_budget, MIN_CAP_M_S)
-    # v^2 / (2a) + v T - F = 0, the positive root, written so it does not cancel for small F.
+    return max(min(by_budget, _stops_within(free, blind_s, brake_m_s2)), MIN_CAP_M_S)
+
+
+def range_speed_cap(blind_s: float, reach_m: float, brake_m_s2: float) -> float:
+    """The largest speed v with v * blind_s + v^2 / (2 * brake_m_s2) <= reach_m: flown blind
+    until the next map, then braked, the vehicle stops within `reach_m`, the farthest the
+    camera can ever have seen ahead. The free limit the follower stops at counts unknown
+    space beyond the stopping distance as free (it is re-checked as the camera sees
+    more), so nothing else holds a fast vehicle to what its camera can see. Never below
+    MIN_CAP_M_S; inf for an unbounded reach; NaN inputs cap at the minimum."""
+    if math.isinf(reach_m) and reach_m > 0:
+        return math.inf
+    if not (blind_s >= 0 and reach_m == reach_m and brake_m_s2 > 0):
+        return MIN_CAP_M_S
+    return max(_stops_within(max(reach_m, 0.0), blind_s, brake_m_s2), MIN_CAP_M_S)
+
+
+def _stops_within(free_m: float, blind_s: float, brake_m_s2: float) -> float:
+    """v with v^2 / (2a) + v T = F: the positive root, written so it does not cancel for
+    small F."""
     a, t = brake_m_s2, blind_s
-    by_free = 2.0 * free / (t + math.sqrt(t * t + 2.0 * free / a))
-    return max(min(by_budget, by_free), MIN_CAP_M_S)
+    if free_m <= 0:
+        return 0.0
+    return 2.0 * free_m / (t + math.sqrt(t * t + 2.0 * free_m / a))

@@ -4,6 +4,7 @@ avoidd.settings_from_config."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -24,6 +25,9 @@ class SequencerSettings:
     speed_excess_m_s: float = 0.5
     latency_budget_m: float = 0.3  # metres flown per link round trip at most; 0 = no cap
     map_budget_m: float = 1.5  # metres flown blind between maps at most (map_cap); 0 = no cap
+    # The farthest ahead the camera can have seen free, less the drone box and the near
+    # radius' margin: every stop must fit in it (map_cap.range_speed_cap); inf = no cap.
+    camera_reach_m: float = math.inf
     thesis_accept_m: float = 0.15
     retry_s: float = 1.0
     target: str = "position_velocity"  # position_velocity | velocity

@@ -33,7 +33,7 @@ from avoidd.planning.state_box import state_box
 
 _PARTIAL_REPLAN_S = 1.0  # a path to an intermediate goal is extended this often
 _GOAL_MATCH_M = 0.3
-_NEAR_MARGIN_M = 0.5
+NEAR_MARGIN_M = 0.5
 _NEAR_MIN_SPEED_M_S = 0.5
 _COMMIT_S = 0.4  # a replan keeps this much flight of the current path (latency and turn)
 _COMMIT_CLEAR_M = 0.6
@@ -257,7 +257,7 @@ class Replanner:
         # Unseen space is ruled out where the vehicle could be before it can stop: the speed
         # cap along the path (seen_free_m) keeps that true as it speeds up again.
         speed = max(self._speed, _NEAR_MIN_SPEED_M_S)
-        near = speed * speed / (2.0 * s.max_accel_m_s2) + _NEAR_MARGIN_M
+        near = speed * speed / (2.0 * s.max_accel_m_s2) + NEAR_MARGIN_M
         downs = (leg.start[2], leg.goal[2])
         self._band = (min(downs) - _BAND_M, max(downs) + _BAND_M)
         started = self.meter.now()

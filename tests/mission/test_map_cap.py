@@ -1,5 +1,6 @@
-"""The speed cap on late or slow maps (avoidd.mission.map_cap) as tables, and in a leg's
-flight: it joins the other caps, and the pilot hears once when it starts and ends to bind."""
+"""The speed caps on late or slow maps and on the camera's range (avoidd.mission.map_cap) as
+tables, and in a leg's flight: they join the other caps, the pilot hears once when the map
+cap starts and ends to bind, and the GCS hears which cap binds."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from flight_fakes import QueuedPlanning, RecordingPort
 
 from avoidd.mavlink.vehicle_state import LocalPosition, Stamped, VehicleState
 from avoidd.mission.leg_flight import LegFlight
-from avoidd.mission.map_cap import MIN_CAP_M_S, MapPace, map_speed_cap
+from avoidd.mission.map_cap import MIN_CAP_M_S, MapPace, map_speed_cap, range_speed_cap
 from avoidd.mission.settings import SequencerSettings
 from avoidd.planning.base import Path
 from avoidd.planning.replanner import FreeUpdate, PathUpdate, Update
@@ -43,6 +44,27 @@ def test_the_cap(blind_s, free_m, budget_m, brake, cap) -> None:
     if MIN_CAP_M_S < got < INF:  # what it promises, at the cap: within the budget and free
         assert got * blind_s <= budget_m + 1e-9
         assert got * blind_s + got * got / (2 * brake) <= free_m + 1e-9
+
+
+RANGE_CAPS: list[tuple[str, float, float, float, float]] = [
+    # id, blind_s, reach_m, brake_m_s2, cap
+    ("a D435's 5 m less the box and margin, maps on time", 0.25, 3.93, BRAKE, 3.496),
+    ("nothing blind: the stopping distance alone", 0.0, 3.93, BRAKE, 3.965),
+    ("a longer reach allows more", 0.25, 8.0, BRAKE, 5.179),
+    ("no reach: the floor", 0.25, 0.0, BRAKE, MIN_CAP_M_S),
+    ("no camera: no cap", 0.25, INF, BRAKE, INF),
+    ("NaN blind fails closed", math.nan, 3.93, BRAKE, MIN_CAP_M_S),
+    ("NaN reach fails closed", 0.25, math.nan, BRAKE, MIN_CAP_M_S),
+]
+
+
+@pytest.mark.parametrize(("blind_s", "reach_m", "brake", "cap"),
+                         [row[1:] for row in RANGE_CAPS], ids=[row[0] for row in RANGE_CAPS])
+def test_the_range_cap(blind_s, reach_m, brake, cap) -> None:
+    got = range_speed_cap(blind_s, reach_m, brake)
+    assert got == pytest.approx(cap, abs=1e-3)
+    if MIN_CAP_M_S < got < INF:  # at the cap, blind then braked, it stops within the reach
+        assert got * blind_s + got * got / (2 * brake) == pytest.approx(reach_m)
 
 
 BLIND: list[tuple[str, float, float, float, float]] = [
@@ -147,3 +169,24 @@ def test_no_budget_no_cap_and_thesis_mode_flies_no_speed() -> None:
         assert port.texts == []
     port, speeds = _fly(_starved_then_on_time(), 100, SequencerSettings(map_budget_m=0.0))
     assert max(speeds[40:100]) > 2.9
+
+
+def test_a_cruise_faster_than_the_camera_can_stop_in_is_capped_and_the_gcs_told_why() -> None:
+    settings = SequencerSettings(cruise_speed_m_s=6.0, camera_reach_m=3.93)
+    port, speeds = _fly(_on_time(), 160, settings)
+    assert max(speeds[100:]) == pytest.approx(range_speed_cap(0.15, 3.93, BRAKE), abs=0.05)
+    flight = LegFlight(settings, Planning(_on_time()), RecordingPort())
+    assert flight.speed_limit(0.0) == (pytest.approx(3.965, abs=1e-3), "range")
+    slow = LegFlight(SequencerSettings(camera_reach_m=3.93), Planning({}), RecordingPort())
+    assert slow.speed_limit(0.0) == (3.0, "mission")  # the shipped 3 m/s fits: no cap
+
+
+def _on_time() -> dict[int, list[Update]]:
+    """Maps 0.1 s apart and 0.05 s old (0.15 s blind)."""
+    batches: dict[int, list[Update]] = {
+        0: [PathUpdate(1, 1, PATH, "new", INF, True, -0.05, 0.0, seen_t_s=-0.05,
+                       map_period_s=0.1)]}
+    for k in range(2, 160, 2):
+        t = k * STEP_S
+        batches[k] = [FreeUpdate(1, 1, INF, t - 0.05, seen_t_s=t - 0.05, map_period_s=0.1)]
+    return batches

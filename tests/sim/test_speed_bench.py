@@ -1,6 +1,7 @@
 """bench/speed.py: a faster cruise setting is flown faster (the autopilot's limit raised to
-it) as far as the camera's range lets it stop, a world's safe speed is the highest clean one with every slower one clean, and garbage
-on the command line gets one line naming it."""
+it), as far as the camera's range lets it stop, and safely; a world's safe speed is the
+highest clean one with every slower one clean; garbage on the command line gets one line
+naming it."""
 
 from __future__ import annotations
 
@@ -34,12 +35,17 @@ def test_the_safe_speed_is_the_highest_clean_one_below_the_first_failure():
     assert bench.time_ratios(table, safe) == {"a": 0.8, "b": None}
 
 
-def test_a_faster_cruise_is_flown_faster_than_the_shipped_one():
-    slow = bench.fly(("single_obstacle", 3.0, 0, "model", 120.0))
-    fast = bench.fly(("single_obstacle", 5.0, 0, "model", 120.0))
+def test_a_faster_cruise_is_flown_faster_and_no_faster_than_the_camera_can_stop_in():
+    """Seed 1 of single_obstacle: cruising at 5 m/s the vehicle met the wall at the camera's
+    range at 4 m/s and stopped 0.33 m from it, turning a corner of the airframe into it;
+    the range cap holds it to what it can stop in after a map's latency."""
+    slow = bench.fly(("single_obstacle", 3.0, 1, "model", 120.0))
+    fast = bench.fly(("single_obstacle", 5.0, 1, "model", 120.0))
     assert slow.finished and fast.finished and not fast.collided, (slow, fast)
-    # Faster, though not at 5 m/s: the seen-free cap holds it to what it can stop in.
-    assert slow.top_speed_m_s < 3.3 < fast.top_speed_m_s < 5.0
+    assert fast.min_clearance_m > 0.1
+    # Over the ground, in this seed's 1 m/s wind: faster, but not at 5 m/s.
+    assert slow.top_speed_m_s + 0.3 < fast.top_speed_m_s < 4.2
+    assert fast.mission_s < slow.mission_s
 
 
 @pytest.mark.parametrize("argv, says", [
