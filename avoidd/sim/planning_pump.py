@@ -16,16 +16,17 @@ import math
 from avoidd.geometry import NED
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.replanner import Replanner, Update
+from avoidd.planning.service import InlinePlanning
 
 _MAX_CHAINED_STEPS = 4  # brake, replan, refine: a bound, should a step leave work forever
 
 
-class SimulatedPlanning:
+class SimulatedPlanning(InlinePlanning):
     def __init__(self, replanner: Replanner, simulate_compute: bool = False,
                  now: float = 0.0, restart_s: float = 1.0) -> None:
         """`now`: when it was made (it answers from then on); `restart_s`: how long a
         restarted planner takes to answer, as a new process loading OMPL does."""
-        self.replanner = replanner
+        super().__init__(replanner, now)
         self.simulate_compute = simulate_compute
         self._busy_until = -1.0
         self._pending: list[tuple[float, Update]] = []  # (out from, update)
@@ -36,8 +37,6 @@ class SimulatedPlanning:
         # times its compute time (with `simulate_compute`).
         self.slowdown = 1.0
         self.restart_s = restart_s
-        self.restarts = 0
-        self._heard_s: float | None = now
         self._starting = False
         self._up_at_s = -math.inf
 
@@ -45,24 +44,11 @@ class SimulatedPlanning:
     def alive(self) -> bool:
         return not self.down
 
-    @property
-    def last_heard_s(self) -> float | None:
-        """When it last answered (None: a restarted planner not answering yet)."""
-        return self._heard_s
-
-    def rebuild(self, replanner: Replanner) -> None:
-        """Plan with `replanner` from now on (its settings were changed): a restart."""
-        self.replanner.cancel()
-        self.replanner = replanner
-        self.restart()
-
     def restart(self) -> None:
         """A new planner in place of a dead one: what the old one owed is dropped (the
         sequencer plans its leg anew), and it answers `restart_s` after its first call."""
+        super().restart()
         self.down = False
-        self.restarts += 1
-        self.replanner.cancel()
-        self.replanner.world = None
         self._pending = []
         self._busy_until = -1.0
         self._heard_s = None

@@ -129,19 +129,25 @@ def _fly(batches: dict[int, list[Update]], ticks: int,
 PATH = Path((HERE, GOAL), "straight")
 
 
+def _maps(*spans: tuple[range, float, float]) -> dict[int, list[Update]]:
+    """The path at tick 0, then per (ticks, age_s, period_s) a map at each of those ticks,
+    that old and that far apart; the path's map is like the first span's."""
+    _, age, period = spans[0]
+    batches: dict[int, list[Update]] = {
+        0: [PathUpdate(1, 1, PATH, "new", INF, True, -age, 0.0, seen_t_s=-age,
+                       map_period_s=period)]}
+    for ticks, age, period in spans:
+        for k in ticks:
+            t = k * STEP_S
+            batches[k] = [FreeUpdate(1, 1, INF, t - age, seen_t_s=t - age,
+                                     map_period_s=period)]
+    return batches
+
+
 def _starved_then_on_time() -> dict[int, list[Update]]:
     """Maps 0.5 s apart and 0.5 s old (1 s blind: 1.5 m/s), then, from tick 100, maps
     0.1 s apart and 0.05 s old again."""
-    batches: dict[int, list[Update]] = {
-        0: [PathUpdate(1, 1, PATH, "new", INF, True, -0.5, 0.0, seen_t_s=-0.5,
-                       map_period_s=0.5)]}
-    for k in range(10, 100, 10):
-        t = k * STEP_S
-        batches[k] = [FreeUpdate(1, 1, INF, t - 0.5, seen_t_s=t - 0.5, map_period_s=0.5)]
-    for k in range(100, 160, 2):
-        t = k * STEP_S
-        batches[k] = [FreeUpdate(1, 1, INF, t - 0.05, seen_t_s=t - 0.05, map_period_s=0.1)]
-    return batches
+    return _maps((range(10, 100, 10), 0.5, 0.5), (range(100, 160, 2), 0.05, 0.1))
 
 
 def test_slow_maps_cap_the_speed_and_the_pilot_hears_it_once_each_way() -> None:
@@ -183,10 +189,4 @@ def test_a_cruise_faster_than_the_camera_can_stop_in_is_capped_and_the_gcs_told_
 
 def _on_time() -> dict[int, list[Update]]:
     """Maps 0.1 s apart and 0.05 s old (0.15 s blind)."""
-    batches: dict[int, list[Update]] = {
-        0: [PathUpdate(1, 1, PATH, "new", INF, True, -0.05, 0.0, seen_t_s=-0.05,
-                       map_period_s=0.1)]}
-    for k in range(2, 160, 2):
-        t = k * STEP_S
-        batches[k] = [FreeUpdate(1, 1, INF, t - 0.05, seen_t_s=t - 0.05, map_period_s=0.1)]
-    return batches
+    return _maps((range(2, 160, 2), 0.05, 0.1))
