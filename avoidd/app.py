@@ -34,17 +34,17 @@ from avoidd.errors import ChildError, LinkError
 from avoidd.flight_logs import FlightLogs
 from avoidd.link_notice import WaitingNotice
 from avoidd.mavlink.transport import Link, make_link
-from avoidd.mission.sequencer import Phase
 from avoidd.perception.worker import PerceptionProcess
 from avoidd.planning.process import PlannerProcess
 from avoidd.planning.registry import planner_kind
 from avoidd.report.events import EventsFile
+from avoidd.report.landings import Landings
 from avoidd.safety.drop_notices import DropNotices
-from avoidd.safety.health import Action
 from avoidd.sensing.recording import BackgroundTlogWriter
 from avoidd.settings_from_config import make_replanner, session_settings, view_settings
 from avoidd.systemd_notify import Notifier
-from avoidd.view.composer import ViewComposer, ViewState
+from avoidd.view.composer import ViewComposer
+from avoidd.view_state import view_state
 
 log = logging.getLogger(__name__)
 
@@ -366,56 +366,6 @@ class Daemon:
             if last is not None and self.clock.now() - last < _LOOP_STALE_S * self.clock.scale:
                 self.notifier.watchdog()
             await asyncio.sleep(interval)  # systemd's watchdog runs on wall time
-
-
-class Landings:
-    """Tells a landing from the states seen one at a time: armed, then disarmed on the
-    ground (EXTENDED_SYS_STATE). A disarm reported in flight is none until the autopilot
-    says it is down: the report's replay must not take the CPU from a flight."""
-
-    def __init__(self) -> None:
-        self._flying = False
-
-    def landed(self, armed: bool, on_ground: bool) -> bool:
-        if armed:
-            self._flying = True
-            return False
-        if self._flying and on_ground:
-            self._flying = False
-            return True
-        return False
-def view_state(companion: Companion, perception, now: float) -> ViewState:
-    """What the live view shows, read from where it lives: the vehicle's state in the MAVLink
-    session, the path and hold in the leg being flown, the verdict in the health check, and
-    from `perception` (a PerceptionProcess, or None) its newest sectors, and the voxels and
-    depth preview it made for the view."""
-    state = companion.session.state
-    flight = companion.sequencer.flight
-    phase = companion.sequencer.phase
-    health = companion.health
-    position = attitude = None
-    if state.position is not None and state.attitude is not None:
-        position = state.position.value.ned
-        att = state.attitude.value
-        attitude = (att.roll_rad, att.pitch_rad, att.yaw_rad)
-    flying = phase == Phase.ACTIVE
-    failsafe = health is not None and health.action is Action.HOLD
-    sp = flight.last_setpoint
-    p = perception
-    sectors = p.latest_sectors if p is not None else None
-    return ViewState(
-        t_s=now, position=position, attitude_rad=attitude,
-        path=flight.path if flying else None,
-        reference=sp.position_ned if flying and sp is not None else None,
-        holding=flying and (failsafe or flight.holding_at is not None),
-        holding_at=flight.holding_at if flying else None,
-        action=health.action.value if health is not None else "unknown",
-        reasons=health.reasons if health is not None else (),
-        phase=phase.value, system_status=companion.session.system_status,
-        sectors_cm=sectors.distances_cm if sectors is not None else None,
-        sectors_max_cm=sectors.max_cm if sectors is not None else 0,
-        voxels=p.poll_voxels() if p is not None else None,
-        depth=p.poll_preview() if p is not None else None)
 
 
 def _view_publisher_class(config: Config):

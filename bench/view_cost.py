@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from avoidd.app import view_state
 from avoidd.config import default_config
 from avoidd.mission.wpl import read_wpl
 from avoidd.resources import data_path
@@ -37,6 +36,7 @@ from avoidd.sim.world import load_world
 from avoidd.view.composer import ViewComposer
 from avoidd.view.depth import depth_preview
 from avoidd.view.voxels import NearVoxels, near_voxels
+from avoidd.view_state import view_state
 
 TESTS = Path(__file__).resolve().parents[1] / "tests" / "view"
 

@@ -10,12 +10,12 @@ import re
 import numpy as np
 import pytest
 
-from avoidd.app import Landings
 from avoidd.geo import GeoPoint, ned_to_geo
 from avoidd.mavlink.codec import Codec, mavlink
 from avoidd.report.events import EVENTS, EventsFile, read_events
 from avoidd.report.figures import Hold, Replan, figures, holds_of, item_passes, replans_of
 from avoidd.report.flight import MapTrace, read_flight
+from avoidd.report.landings import Landings
 from avoidd.report.main import MapSampler, nearest_clearance
 from avoidd.report.page import render_page
 from avoidd.report.svg import nice_ticks, top_columns
