@@ -10,6 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
+# A busy child's CPU over a second of wall time: the serial pass, not beside other workers.
+pytestmark = pytest.mark.realtime
+
 _PATH = Path(__file__).parents[1] / "bench" / "footprint.py"
 _spec = importlib.util.spec_from_file_location("bench_footprint", _PATH)
 assert _spec and _spec.loader
