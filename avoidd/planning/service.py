@@ -12,7 +12,7 @@ from avoidd.geometry import NED
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.replanner import Replanner, Update
 
-_MAX_CHAINED_STEPS = 4  # brake, replan, refine: a bound, should a step leave work forever
+MAX_CHAINED_STEPS = 4  # brake, replan, refine: a bound, should a step leave work forever
 
 
 class PlanningPort(Protocol):
@@ -76,7 +76,7 @@ class InlinePlanning:
         them (the replan after a brake, a refinement)."""
         self._heard_s = now
         out: list[Update] = []
-        for _ in range(_MAX_CHAINED_STEPS):
+        for _ in range(MAX_CHAINED_STEPS):
             updates = self.replanner.step(now)
             out.extend(updates)
             if not (updates and self.replanner.has_work):

@@ -16,9 +16,7 @@ import math
 from avoidd.geometry import NED
 from avoidd.mapping.snapshot import MapExport
 from avoidd.planning.replanner import Replanner, Update
-from avoidd.planning.service import InlinePlanning
-
-_MAX_CHAINED_STEPS = 4  # brake, replan, refine: a bound, should a step leave work forever
+from avoidd.planning.service import MAX_CHAINED_STEPS, InlinePlanning
 
 
 class SimulatedPlanning(InlinePlanning):
@@ -131,7 +129,7 @@ class SimulatedPlanning(InlinePlanning):
             slow = self.slowdown
             self.replanner.interrupt = lambda: now + (meter.now() - started) * slow >= due
         at = now
-        for _ in range(_MAX_CHAINED_STEPS):
+        for _ in range(MAX_CHAINED_STEPS):
             began = meter.now()
             updates = self.replanner.step(at)
             spent = meter.now() - began
