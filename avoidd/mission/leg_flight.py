@@ -187,15 +187,17 @@ class LegFlight:
         daemon sees or sends assumes; `latency_budget_m` bounds that distance. Capped too
         on maps that are old or far apart (`_map_cap_m_s`), while movers are about, and to
         what the camera can see (`_range_cap_m_s`)."""
-        return min(self._speed_but_maps_m_s(), self._map_cap_m_s(now), self._range_cap_m_s(now))
+        return min(self._speed_but_maps_m_s(now), self._map_cap_m_s(now))
 
-    def _speed_but_maps_m_s(self) -> float:
-        """The speed asked for under every cap but the maps'."""
-        return min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s)
+    def _speed_but_maps_m_s(self, now: float) -> float:
+        """The speed asked for under every cap but the maps' (the camera's range is one: a
+        cruise it holds down is not maps coming late)."""
+        return min(self.speed_m_s, self._link_cap_m_s(), self._mover_cap_m_s,
+                   self._range_cap_m_s(now))
 
     def _held_by_maps(self, now: float) -> bool:
         """The map cap is what limits the speed now (maps slow or old: a starved CPU)."""
-        return self._map_cap_m_s(now) < self._speed_but_maps_m_s()
+        return self._map_cap_m_s(now) < self._speed_but_maps_m_s(now)
 
     def _map_cap_m_s(self, now: float) -> float:
         """avoidd.mission.map_cap: the vehicle flies blind from the newest map's frame until
@@ -260,7 +262,7 @@ class LegFlight:
         blind = pace.blind_s(now)
         by_budget = map_speed_cap(blind, math.inf, self.settings.map_budget_m,
                                   self.settings.max_accel_m_s2)
-        others = self._speed_but_maps_m_s()
+        others = self._speed_but_maps_m_s(now)
         if not self._slow_map_told and by_budget < others:
             self._slow_map_told = True
             self.port.statustext(f"maps slow ({blind:.2f} s blind): speed "

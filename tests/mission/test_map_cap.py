@@ -187,6 +187,18 @@ def test_a_cruise_faster_than_the_camera_can_stop_in_is_capped_and_the_gcs_told_
     assert slow.speed_limit(0.0) == (3.0, "mission")  # the shipped 3 m/s fits: no cap
 
 
+def test_a_cruise_held_by_the_camera_is_not_told_as_slow_maps() -> None:
+    """Maps 0.3 s blind allow 5 m/s: slow for a 6 m/s cruise, but the camera's range holds
+    the vehicle below that anyway, so the pilot hears nothing of maps."""
+    def batches() -> dict[int, list[Update]]:  # each flight takes its batches as it goes
+        return _maps((range(2, 160, 2), 0.2, 0.1))
+
+    port, _ = _fly(batches(), 160, SequencerSettings(cruise_speed_m_s=6.0, camera_reach_m=3.93))
+    assert port.texts == []
+    port, _ = _fly(batches(), 160, SequencerSettings(cruise_speed_m_s=6.0))
+    assert port.texts == ["maps slow (0.30 s blind): speed 5.0 m/s"]  # without the range cap
+
+
 def _on_time() -> dict[int, list[Update]]:
     """Maps 0.1 s apart and 0.05 s old (0.15 s blind)."""
     return _maps((range(2, 160, 2), 0.05, 0.1))
